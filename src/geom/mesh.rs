@@ -1,0 +1,246 @@
+//! Validated indexed triangle meshes (f64, metres).
+//!
+//! Every mesh that reaches a BVH went through [`TriMesh::new`], so the queries can assume
+//! finite vertices, in-range indices and non-degenerate triangles. Open meshes are allowed
+//! (a scanned object or a terrain patch is useful to touch) but reported, because the proxy's
+//! inside/outside decisions are only exact on closed meshes.
+
+use glam::DVec3;
+use std::collections::HashMap;
+
+/// Why a mesh was refused. Every message names the mesh's source (file name or generator).
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    #[error("{source_name}: mesh has no triangles; export it with geometry, or check the object/mesh name")]
+    Empty { source_name: String },
+    #[error("{source_name}: vertex {index} is not finite ({value}); re-export the mesh without NaN/inf positions")]
+    NonFiniteVertex {
+        source_name: String,
+        index: usize,
+        value: String,
+    },
+    #[error("{source_name}: triangle {triangle} uses vertex {index} but the mesh has only {count} vertices; the file is corrupt or truncated")]
+    IndexOutOfRange {
+        source_name: String,
+        triangle: usize,
+        index: u32,
+        count: usize,
+    },
+    #[error("{source_name}: {count} of {total} triangles are degenerate (zero area or repeated vertex, first is triangle {first}); clean the mesh (merge by distance, remove degenerate faces) and re-export")]
+    Degenerate {
+        source_name: String,
+        count: usize,
+        total: usize,
+        first: usize,
+    },
+    #[error("{path}: {message}")]
+    Load { path: String, message: String },
+}
+
+/// An indexed triangle mesh with outward (counter-clockwise) winding.
+#[derive(Clone, Debug)]
+pub struct TriMesh {
+    pub vertices: Vec<DVec3>,
+    pub triangles: Vec<[u32; 3]>,
+    /// Where the mesh came from (file path or generator), used in messages.
+    pub source_name: String,
+    /// Number of edges used by exactly one triangle (0 for a closed mesh).
+    pub boundary_edges: usize,
+    /// Number of edges used by more than two triangles (0 for a manifold mesh).
+    pub nonmanifold_edges: usize,
+}
+
+/// Triangles whose area is below this (relative to the mesh's bounding box diagonal squared)
+/// are degenerate: their normal is numerically meaningless.
+const DEGENERATE_REL_AREA: f64 = 1e-14;
+
+impl TriMesh {
+    /// Validates and builds a mesh. Open or non-manifold meshes are accepted with a
+    /// `log::warn!`; NaN/inf vertices, out-of-range indices, degenerate triangles and empty
+    /// meshes are errors.
+    pub fn new(
+        vertices: Vec<DVec3>,
+        triangles: Vec<[u32; 3]>,
+        source_name: impl Into<String>,
+    ) -> Result<Self, MeshError> {
+        let source_name = source_name.into();
+        if triangles.is_empty() || vertices.is_empty() {
+            return Err(MeshError::Empty { source_name });
+        }
+        if let Some((index, v)) = vertices.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(MeshError::NonFiniteVertex {
+                source_name,
+                index,
+                value: format!("{v}"),
+            });
+        }
+        let count = vertices.len();
+        for (t, tri) in triangles.iter().enumerate() {
+            if let Some(&index) = tri.iter().find(|&&i| i as usize >= count) {
+                return Err(MeshError::IndexOutOfRange {
+                    source_name,
+                    triangle: t,
+                    index,
+                    count,
+                });
+            }
+        }
+        let (lo, hi) = vertices
+            .iter()
+            .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            });
+        let diag2 = (hi - lo).length_squared().max(f64::MIN_POSITIVE);
+        let mut degenerate = 0usize;
+        let mut first = usize::MAX;
+        for (t, &[a, b, c]) in triangles.iter().enumerate() {
+            let (a, b, c) = (vertices[a as usize], vertices[b as usize], vertices[c as usize]);
+            let area2 = (b - a).cross(c - a).length_squared();
+            if area2 <= (DEGENERATE_REL_AREA * diag2).powi(2) || a == b || b == c || a == c {
+                degenerate += 1;
+                first = first.min(t);
+            }
+        }
+        if degenerate > 0 {
+            return Err(MeshError::Degenerate {
+                source_name,
+                count: degenerate,
+                total: triangles.len(),
+                first,
+            });
+        }
+        let (boundary_edges, nonmanifold_edges) = edge_stats(&triangles);
+        if boundary_edges > 0 {
+            log::warn!(
+                "{source_name}: mesh is open ({boundary_edges} boundary edges); proxies can touch it, but inside/outside is only exact on closed meshes"
+            );
+        }
+        if nonmanifold_edges > 0 {
+            log::warn!("{source_name}: {nonmanifold_edges} edges are shared by more than two triangles");
+        }
+        Ok(Self {
+            vertices,
+            triangles,
+            source_name,
+            boundary_edges,
+            nonmanifold_edges,
+        })
+    }
+
+    pub fn is_closed(&self) -> bool {
+        self.boundary_edges == 0 && self.nonmanifold_edges == 0
+    }
+
+    pub fn triangle(&self, t: usize) -> [DVec3; 3] {
+        let [a, b, c] = self.triangles[t];
+        [
+            self.vertices[a as usize],
+            self.vertices[b as usize],
+            self.vertices[c as usize],
+        ]
+    }
+
+    /// Axis-aligned bounds `(min, max)`.
+    pub fn bounds(&self) -> (DVec3, DVec3) {
+        self.vertices
+            .iter()
+            .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            })
+    }
+
+    /// Signed volume by the divergence theorem; positive for a closed mesh wound outward.
+    pub fn signed_volume(&self) -> f64 {
+        self.triangles
+            .iter()
+            .map(|&[a, b, c]| {
+                let (a, b, c) = (
+                    self.vertices[a as usize],
+                    self.vertices[b as usize],
+                    self.vertices[c as usize],
+                );
+                a.dot(b.cross(c)) / 6.0
+            })
+            .sum()
+    }
+
+    /// Uniformly scales and translates the mesh so its bounding box is centred on the origin
+    /// and its largest extent is `size` metres (used by `graspxr bench --mesh`).
+    pub fn fit_to_size(&mut self, size: f64) {
+        let (lo, hi) = self.bounds();
+        let centre = (lo + hi) * 0.5;
+        let extent = (hi - lo).max_element().max(f64::MIN_POSITIVE);
+        let k = size / extent;
+        for v in &mut self.vertices {
+            *v = (*v - centre) * k;
+        }
+    }
+}
+
+/// Counts boundary (used once) and non-manifold (used > 2 times) undirected edges.
+fn edge_stats(triangles: &[[u32; 3]]) -> (usize, usize) {
+    let mut uses: HashMap<(u32, u32), u32> = HashMap::with_capacity(triangles.len() * 2);
+    for tri in triangles {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            *uses.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+        }
+    }
+    let boundary = uses.values().filter(|&&n| n == 1).count();
+    let nonmanifold = uses.values().filter(|&&n| n > 2).count();
+    (boundary, nonmanifold)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tetra() -> (Vec<DVec3>, Vec<[u32; 3]>) {
+        let v = vec![
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(0.0, 1.0, 0.0),
+            DVec3::new(0.0, 0.0, 1.0),
+        ];
+        let t = vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+        (v, t)
+    }
+
+    #[test]
+    fn closed_tetra_is_valid_and_outward() {
+        let (v, t) = tetra();
+        let m = TriMesh::new(v, t, "tetra").unwrap();
+        assert!(m.is_closed());
+        assert!((m.signed_volume() - 1.0 / 6.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_meshes_are_refused_with_the_source_named() {
+        let (mut v, t) = tetra();
+        v[2].y = f64::NAN;
+        let e = TriMesh::new(v, t.clone(), "nan.obj").unwrap_err().to_string();
+        assert!(e.starts_with("nan.obj: vertex 2 is not finite"), "{e}");
+
+        let (v, mut t) = tetra();
+        t[1][2] = 9;
+        let e = TriMesh::new(v, t, "idx.obj").unwrap_err().to_string();
+        assert!(e.contains("idx.obj") && e.contains("vertex 9"), "{e}");
+
+        let (v, mut t) = tetra();
+        t[0] = [0, 0, 1];
+        let e = TriMesh::new(v, t, "deg.obj").unwrap_err().to_string();
+        assert!(e.contains("1 of 4 triangles are degenerate"), "{e}");
+
+        let e = TriMesh::new(vec![], vec![], "empty.glb").unwrap_err().to_string();
+        assert!(e.starts_with("empty.glb: mesh has no triangles"), "{e}");
+    }
+
+    #[test]
+    fn open_meshes_are_accepted() {
+        let (v, mut t) = tetra();
+        t.pop();
+        let m = TriMesh::new(v, t, "open").unwrap();
+        assert_eq!(m.boundary_edges, 3);
+        assert!(!m.is_closed());
+    }
+}
