@@ -1,1 +1,617 @@
-//! (being written)
+//! One BVH per mesh (built by obvhs) and the proximity queries obvhs does not have.
+//!
+//! obvhs builds a good binary tree fast (PLOC); its traversals are ray/AABB/point in f32.
+//! A haptic proxy needs something else: "closest point within d", "everything within r" and
+//! "first contact of a moving sphere", exact in f64 and allocation-free, run thousands of times
+//! a second on the real-time thread. So the build copies obvhs's topology into a compact node
+//! array whose boxes are recomputed from the f64 triangles and rounded outward (conservative
+//! despite f32 storage), reorders the triangles into leaf order (no indirection in the hot
+//! loop), and precomputes angle-weighted pseudo-normals (Bærentzen & Aanæs 2005) so the sign
+//! of a closest-point query is an exact inside/outside test on closed meshes.
+//!
+//! All traversals are depth-first with a fixed-size stack, nearest child first, pruned by the
+//! best distance (or time of impact) found so far; a triangle hint from the previous tick
+//! (warm start) makes the first bound tight, which is what keeps a proxy update at a few µs
+//! on million-triangle meshes.
+
+use super::mesh::{MeshError, TriMesh};
+use super::query::{Feature, closest_point_on_triangle, sweep_sphere_triangle};
+use glam::{DVec3, Vec3A};
+use obvhs::{BvhBuildParams, bvh2::builder::build_bvh2_from_tris, triangle::Triangle};
+use std::collections::HashMap;
+use std::time::Duration;
+
+/// Deepest tree the fixed traversal stacks accept (PLOC trees are ~2·log2(n) deep).
+const MAX_DEPTH: usize = 120;
+
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    min: [f32; 3],
+    /// Leaf: index of the first triangle (leaf order). Inner: index of the left child; the
+    /// right child follows it.
+    first: u32,
+    max: [f32; 3],
+    /// Number of triangles; 0 for an inner node.
+    count: u32,
+}
+
+impl Node {
+    #[inline(always)]
+    fn dist2(&self, p: DVec3) -> f64 {
+        let mut d2 = 0.0;
+        for k in 0..3 {
+            let lo = self.min[k] as f64;
+            let hi = self.max[k] as f64;
+            let v = p[k];
+            let e = if v < lo {
+                lo - v
+            } else if v > hi {
+                v - hi
+            } else {
+                0.0
+            };
+            d2 += e * e;
+        }
+        d2
+    }
+
+    /// Entry parameter of the ray `o + t·d` into the box grown by `r`, or `INFINITY`.
+    #[inline(always)]
+    fn ray_enter(&self, o: DVec3, inv_d: DVec3, r: f64) -> f64 {
+        let mut t0: f64 = 0.0;
+        let mut t1: f64 = f64::INFINITY;
+        for k in 0..3 {
+            let lo = self.min[k] as f64 - r;
+            let hi = self.max[k] as f64 + r;
+            let (a, b) = ((lo - o[k]) * inv_d[k], (hi - o[k]) * inv_d[k]);
+            let (a, b) = if a < b { (a, b) } else { (b, a) };
+            // NaN (0·inf when the ray lies on a slab plane) must not prune: treat as inside.
+            if a > t0 {
+                t0 = a;
+            }
+            if b < t1 {
+                t1 = b;
+            }
+        }
+        if t0 <= t1 { t0 } else { f64::INFINITY }
+    }
+}
+
+/// Triangle data in leaf order, hot part only (vertices and unit normal).
+#[derive(Clone, Copy, Debug)]
+struct Tri {
+    v: [DVec3; 3],
+    n: DVec3,
+}
+
+/// Pseudo-normals per triangle, used only once a query has found its closest feature.
+#[derive(Clone, Copy, Debug)]
+struct TriNormals {
+    /// Edge k joins vertex k and k+1.
+    edge: [DVec3; 3],
+    vertex: [DVec3; 3],
+}
+
+/// Result of a closest-point query.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClosestPoint {
+    pub point: DVec3,
+    pub distance: f64,
+    /// Triangle in leaf order; pass it back as the next query's hint.
+    pub triangle: u32,
+    /// Outward pseudo-normal of the feature the point lies on. `(p - point)·normal < 0`
+    /// means the query point is inside a closed mesh.
+    pub normal: DVec3,
+}
+
+impl ClosestPoint {
+    /// Distance with sign: negative inside (exact for closed meshes).
+    pub fn signed_distance(&self, p: DVec3) -> f64 {
+        if (p - self.point).dot(self.normal) < 0.0 {
+            -self.distance
+        } else {
+            self.distance
+        }
+    }
+}
+
+/// First contact of a swept sphere.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SweepHit {
+    /// Fraction of the displacement travelled before contact, in [0, 1].
+    pub t: f64,
+    pub triangle: u32,
+}
+
+/// A mesh plus its BVH and precomputed query data. Immutable once built, so it can be shared
+/// (`Arc`) between the real-time thread and everyone else.
+#[derive(Clone, Debug)]
+pub struct MeshBvh {
+    nodes: Vec<Node>,
+    tris: Vec<Tri>,
+    normals: Vec<TriNormals>,
+    /// Leaf-order triangle → triangle index in `mesh`.
+    original: Vec<u32>,
+    mesh: TriMesh,
+    depth: usize,
+    build_time: Duration,
+}
+
+impl MeshBvh {
+    /// Builds the BVH. Off the real-time path: ~15–30 ms per 100k triangles.
+    pub fn build(mesh: TriMesh) -> Result<Self, MeshError> {
+        let start = std::time::Instant::now();
+        let f32_tris: Vec<Triangle> = (0..mesh.triangles.len())
+            .map(|t| {
+                let [a, b, c] = mesh.triangle(t);
+                Triangle {
+                    v0: Vec3A::new(a.x as f32, a.y as f32, a.z as f32),
+                    v1: Vec3A::new(b.x as f32, b.y as f32, b.z as f32),
+                    v2: Vec3A::new(c.x as f32, c.y as f32, c.z as f32),
+                }
+            })
+            .collect();
+        let mut params = BvhBuildParams::fast_build();
+        params.max_prims_per_leaf = 4;
+        let bvh = build_bvh2_from_tris(&f32_tris, params, &mut Duration::default());
+        drop(f32_tris);
+
+        let mut original = Vec::with_capacity(mesh.triangles.len());
+        let mut nodes = Vec::with_capacity(bvh.nodes.len());
+        // Copy the topology, re-laying leaves so their triangles are contiguous.
+        let mut depth = 0usize;
+        let mut stack: Vec<(u32, usize, usize)> = vec![(0, 0, 0)]; // (src node, dst node, depth)
+        nodes.push(Node {
+            min: [0.0; 3],
+            first: 0,
+            max: [0.0; 3],
+            count: 0,
+        });
+        while let Some((src, dst, d)) = stack.pop() {
+            depth = depth.max(d);
+            let s = &bvh.nodes[src as usize];
+            if s.prim_count > 0 {
+                let first = original.len() as u32;
+                for k in 0..s.prim_count {
+                    original.push(bvh.primitive_indices[(s.first_index + k) as usize]);
+                }
+                nodes[dst].first = first;
+                nodes[dst].count = s.prim_count;
+            } else {
+                let left = nodes.len();
+                nodes.push(nodes[dst]);
+                nodes.push(nodes[dst]);
+                nodes[dst].first = left as u32;
+                nodes[dst].count = 0;
+                stack.push((s.first_index, left, d + 1));
+                stack.push((s.first_index + 1, left + 1, d + 1));
+            }
+        }
+        if depth + 2 > MAX_DEPTH {
+            return Err(MeshError::Load {
+                path: mesh.source_name.clone(),
+                message: format!(
+                    "BVH depth {depth} exceeds {MAX_DEPTH}; the mesh is pathologically distributed (remesh it)"
+                ),
+            });
+        }
+        if original.len() != mesh.triangles.len() {
+            return Err(MeshError::Load {
+                path: mesh.source_name.clone(),
+                message: "BVH build lost triangles; report this mesh as a bug".into(),
+            });
+        }
+
+        let tris: Vec<Tri> = original
+            .iter()
+            .map(|&t| {
+                let v = mesh.triangle(t as usize);
+                let n = (v[1] - v[0]).cross(v[2] - v[0]).normalize();
+                Tri { v, n }
+            })
+            .collect();
+        let normals = pseudo_normals(&mesh, &original);
+        let mut out = Self {
+            nodes,
+            tris,
+            normals,
+            original,
+            mesh,
+            depth,
+            build_time: Duration::ZERO,
+        };
+        out.refit(0);
+        out.build_time = start.elapsed();
+        Ok(out)
+    }
+
+    /// Recomputes boxes bottom-up from the f64 triangles, rounded outward to f32.
+    fn refit(&mut self, root: usize) -> ([f32; 3], [f32; 3]) {
+        let node = self.nodes[root];
+        let (lo, hi) = if node.count > 0 {
+            let mut lo = DVec3::INFINITY;
+            let mut hi = DVec3::NEG_INFINITY;
+            for t in &self.tris[node.first as usize..(node.first + node.count) as usize] {
+                for v in t.v {
+                    lo = lo.min(v);
+                    hi = hi.max(v);
+                }
+            }
+            (round_down(lo), round_up(hi))
+        } else {
+            let (l0, h0) = self.refit(node.first as usize);
+            let (l1, h1) = self.refit(node.first as usize + 1);
+            (
+                [l0[0].min(l1[0]), l0[1].min(l1[1]), l0[2].min(l1[2])],
+                [h0[0].max(h1[0]), h0[1].max(h1[1]), h0[2].max(h1[2])],
+            )
+        };
+        self.nodes[root].min = lo;
+        self.nodes[root].max = hi;
+        (lo, hi)
+    }
+
+    pub fn mesh(&self) -> &TriMesh {
+        &self.mesh
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.tris.len()
+    }
+
+    pub fn depth(&self) -> usize {
+        self.depth
+    }
+
+    pub fn build_time(&self) -> Duration {
+        self.build_time
+    }
+
+    /// Bounding box of the whole mesh.
+    pub fn bounds(&self) -> (DVec3, DVec3) {
+        let r = &self.nodes[0];
+        (
+            DVec3::new(r.min[0] as f64, r.min[1] as f64, r.min[2] as f64),
+            DVec3::new(r.max[0] as f64, r.max[1] as f64, r.max[2] as f64),
+        )
+    }
+
+    /// Index in [`TriMesh::triangles`] of a leaf-order triangle returned by a query.
+    pub fn original_triangle(&self, leaf_triangle: u32) -> u32 {
+        self.original[leaf_triangle as usize]
+    }
+
+    /// Distance from `p` to the mesh's bounding box (0 inside it): a cheap broad phase.
+    pub fn bounds_distance(&self, p: DVec3) -> f64 {
+        self.nodes[0].dist2(p).sqrt()
+    }
+
+    /// Exact closest point on the mesh to `p`, if one lies within `max_distance`.
+    /// `hint` (a triangle from an earlier query) seeds the bound so nearby queries visit
+    /// only a handful of nodes.
+    pub fn closest_point(
+        &self,
+        p: DVec3,
+        max_distance: f64,
+        hint: Option<u32>,
+    ) -> Option<ClosestPoint> {
+        let mut best2 = max_distance * max_distance;
+        let mut best: Option<(u32, DVec3, Feature)> = None;
+        if let Some(h) = hint.filter(|&h| (h as usize) < self.tris.len()) {
+            let t = &self.tris[h as usize];
+            let (q, f) = closest_point_on_triangle(p, t.v[0], t.v[1], t.v[2]);
+            let d2 = (p - q).length_squared();
+            if d2 <= best2 {
+                best2 = d2;
+                best = Some((h, q, f));
+            }
+        }
+        let mut stack = [(0u32, 0.0f64); MAX_DEPTH];
+        let mut sp = 1usize;
+        stack[0] = (0, self.nodes[0].dist2(p));
+        while sp > 0 {
+            sp -= 1;
+            let (ni, nd2) = stack[sp];
+            if nd2 > best2 {
+                continue;
+            }
+            let node = &self.nodes[ni as usize];
+            if node.count > 0 {
+                let first = node.first as usize;
+                for (k, t) in self.tris[first..first + node.count as usize]
+                    .iter()
+                    .enumerate()
+                {
+                    let (q, f) = closest_point_on_triangle(p, t.v[0], t.v[1], t.v[2]);
+                    let d2 = (p - q).length_squared();
+                    if d2 < best2 || (d2 == best2 && best.is_none()) {
+                        best2 = d2;
+                        best = Some(((first + k) as u32, q, f));
+                    }
+                }
+            } else {
+                let l = node.first;
+                let dl = self.nodes[l as usize].dist2(p);
+                let dr = self.nodes[l as usize + 1].dist2(p);
+                let (near, dn, far, df) = if dl <= dr {
+                    (l, dl, l + 1, dr)
+                } else {
+                    (l + 1, dr, l, dl)
+                };
+                if df <= best2 {
+                    stack[sp] = (far, df);
+                    sp += 1;
+                }
+                if dn <= best2 {
+                    stack[sp] = (near, dn);
+                    sp += 1;
+                }
+            }
+        }
+        best.map(|(t, q, f)| ClosestPoint {
+            point: q,
+            distance: best2.sqrt(),
+            triangle: t,
+            normal: self.feature_normal(t, f),
+        })
+    }
+
+    /// Signed distance to a closed mesh (negative inside), searched up to `max_distance`.
+    pub fn signed_distance(&self, p: DVec3, max_distance: f64) -> Option<f64> {
+        self.closest_point(p, max_distance, None)
+            .map(|c| c.signed_distance(p))
+    }
+
+    /// Whether `p` is inside the (closed) mesh.
+    pub fn contains(&self, p: DVec3) -> bool {
+        self.closest_point(p, f64::INFINITY, None)
+            .is_some_and(|c| c.signed_distance(p) < 0.0)
+    }
+
+    #[inline]
+    fn feature_normal(&self, t: u32, f: Feature) -> DVec3 {
+        let n = &self.normals[t as usize];
+        match f {
+            Feature::Face => self.tris[t as usize].n,
+            Feature::Edge(k) => n.edge[k as usize],
+            Feature::Vertex(k) => n.vertex[k as usize],
+        }
+    }
+
+    /// Calls `visit(triangle, closest)` for every triangle within `radius` of `centre`.
+    /// Returns the number of triangles visited. Allocation-free.
+    pub fn sphere_overlap(
+        &self,
+        centre: DVec3,
+        radius: f64,
+        mut visit: impl FnMut(u32, &ClosestPoint),
+    ) -> usize {
+        let r2 = radius * radius;
+        let mut count = 0;
+        let mut stack = [0u32; MAX_DEPTH];
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let node = &self.nodes[stack[sp] as usize];
+            if node.dist2(centre) > r2 {
+                continue;
+            }
+            if node.count > 0 {
+                let first = node.first as usize;
+                for (k, t) in self.tris[first..first + node.count as usize]
+                    .iter()
+                    .enumerate()
+                {
+                    let (q, f) = closest_point_on_triangle(centre, t.v[0], t.v[1], t.v[2]);
+                    let d2 = (centre - q).length_squared();
+                    if d2 <= r2 {
+                        let tri = (first + k) as u32;
+                        count += 1;
+                        visit(
+                            tri,
+                            &ClosestPoint {
+                                point: q,
+                                distance: d2.sqrt(),
+                                triangle: tri,
+                                normal: self.feature_normal(tri, f),
+                            },
+                        );
+                    }
+                }
+            } else {
+                stack[sp] = node.first;
+                stack[sp + 1] = node.first + 1;
+                sp += 2;
+            }
+        }
+        count
+    }
+
+    /// First contact of a sphere of `radius` moving from `origin` by `displacement`
+    /// (continuous collision: no tunnelling however fast the motion). A sphere already
+    /// touching the surface reports `t = 0` only if the motion pushes further in.
+    pub fn sweep_sphere(
+        &self,
+        origin: DVec3,
+        displacement: DVec3,
+        radius: f64,
+    ) -> Option<SweepHit> {
+        let len = displacement.length();
+        if !(len > 0.0) || !origin.is_finite() || !displacement.is_finite() {
+            return None;
+        }
+        let inv_d = displacement.recip();
+        let mut best_t = 1.0f64;
+        let mut best_tri = u32::MAX;
+        let mut stack = [0u32; MAX_DEPTH];
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let node = &self.nodes[stack[sp] as usize];
+            // Two necessary conditions, each cheap: the grown box is entered before the best
+            // hit so far, and the box is within reach of the (truncated) segment's midpoint.
+            let half = 0.5 * len * best_t;
+            let mid = origin + displacement * (0.5 * best_t);
+            let reach = radius + half;
+            if node.dist2(mid) > reach * reach {
+                continue;
+            }
+            if node.ray_enter(origin, inv_d, radius) > best_t {
+                continue;
+            }
+            if node.count > 0 {
+                let first = node.first as usize;
+                for (k, t) in self.tris[first..first + node.count as usize]
+                    .iter()
+                    .enumerate()
+                {
+                    if let Some(th) =
+                        sweep_sphere_triangle(origin, displacement, radius, &t.v, t.n, best_t)
+                    {
+                        if th < best_t || best_tri == u32::MAX {
+                            best_t = th;
+                            best_tri = (first + k) as u32;
+                        }
+                    }
+                }
+            } else {
+                stack[sp] = node.first;
+                stack[sp + 1] = node.first + 1;
+                sp += 2;
+            }
+        }
+        (best_tri != u32::MAX).then_some(SweepHit {
+            t: best_t,
+            triangle: best_tri,
+        })
+    }
+}
+
+fn round_down(v: DVec3) -> [f32; 3] {
+    v.to_array().map(|x| {
+        let f = x as f32;
+        if f as f64 > x { f.next_down() } else { f }
+    })
+}
+
+fn round_up(v: DVec3) -> [f32; 3] {
+    v.to_array().map(|x| {
+        let f = x as f32;
+        if (f as f64) < x { f.next_up() } else { f }
+    })
+}
+
+/// Angle-weighted vertex normals and edge normals (sum of the two face normals), in leaf
+/// order. On a closed manifold mesh these make `sign((p − q)·n)` an exact inside test.
+fn pseudo_normals(mesh: &TriMesh, original: &[u32]) -> Vec<TriNormals> {
+    let face_n: Vec<DVec3> = (0..mesh.triangles.len())
+        .map(|t| {
+            let [a, b, c] = mesh.triangle(t);
+            (b - a).cross(c - a).normalize()
+        })
+        .collect();
+    let mut vertex_n = vec![DVec3::ZERO; mesh.vertices.len()];
+    let mut edge_n: HashMap<(u32, u32), DVec3> = HashMap::with_capacity(mesh.triangles.len() * 2);
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        let p = mesh.triangle(t);
+        for k in 0..3 {
+            let e1 = (p[(k + 1) % 3] - p[k]).normalize();
+            let e2 = (p[(k + 2) % 3] - p[k]).normalize();
+            let angle = e1.dot(e2).clamp(-1.0, 1.0).acos();
+            vertex_n[tri[k] as usize] += face_n[t] * angle;
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            *edge_n.entry((a.min(b), a.max(b))).or_insert(DVec3::ZERO) += face_n[t];
+        }
+    }
+    original
+        .iter()
+        .map(|&t| {
+            let tri = mesh.triangles[t as usize];
+            let fallback = face_n[t as usize];
+            let norm = |v: DVec3| v.try_normalize().unwrap_or(fallback);
+            TriNormals {
+                edge: [0, 1, 2].map(|k| {
+                    let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                    norm(edge_n[&(a.min(b), a.max(b))])
+                }),
+                vertex: [0, 1, 2].map(|k| norm(vertex_n[tri[k] as usize])),
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A random triangle soup: BVH answers must equal brute force over all triangles.
+    fn soup(seed: u64, n: usize) -> TriMesh {
+        let mut s = seed | 1;
+        let mut rnd = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut v = Vec::new();
+        let mut t = Vec::new();
+        for i in 0..n {
+            let c = DVec3::new(rnd(), rnd(), rnd()) * 0.1;
+            for _ in 0..3 {
+                v.push(c + DVec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.02);
+            }
+            t.push([3 * i as u32, 3 * i as u32 + 1, 3 * i as u32 + 2]);
+        }
+        TriMesh::new(v, t, "soup").unwrap()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn closest_point_equals_brute_force(seed in 1u64..u64::MAX, x in -0.05..0.15f64, y in -0.05..0.15f64, z in -0.05..0.15f64) {
+            let mesh = soup(seed, 300);
+            let bvh = MeshBvh::build(mesh.clone()).unwrap();
+            let p = DVec3::new(x, y, z);
+            let brute = (0..mesh.triangles.len())
+                .map(|t| { let [a, b, c] = mesh.triangle(t); (p - closest_point_on_triangle(p, a, b, c).0).length() })
+                .fold(f64::INFINITY, f64::min);
+            let got = bvh.closest_point(p, f64::INFINITY, None).unwrap();
+            prop_assert!((got.distance - brute).abs() < 1e-15, "{} vs {}", got.distance, brute);
+            // A hint never changes the answer, and a bound below the answer finds nothing.
+            let hinted = bvh.closest_point(p, f64::INFINITY, Some(7)).unwrap();
+            prop_assert!((hinted.distance - brute).abs() < 1e-15);
+            prop_assert!(bvh.closest_point(p, brute * 0.999, None).is_none());
+        }
+
+        #[test]
+        fn sweep_equals_brute_force(seed in 1u64..u64::MAX, o in prop::array::uniform3(-0.05..0.15f64), d in prop::array::uniform3(-0.2..0.2f64), r in 0.001..0.01f64) {
+            let mesh = soup(seed, 200);
+            let bvh = MeshBvh::build(mesh.clone()).unwrap();
+            let (o, d) = (DVec3::from_array(o), DVec3::from_array(d));
+            let brute = (0..mesh.triangles.len())
+                .filter_map(|t| {
+                    let v = mesh.triangle(t);
+                    let n = (v[1] - v[0]).cross(v[2] - v[0]).normalize();
+                    sweep_sphere_triangle(o, d, r, &v, n, 1.0)
+                })
+                .fold(f64::INFINITY, f64::min);
+            let got = bvh.sweep_sphere(o, d, r).map_or(f64::INFINITY, |h| h.t);
+            prop_assert!(got == brute || (got - brute).abs() < 1e-12, "{got} vs {brute}");
+        }
+
+        #[test]
+        fn sphere_overlap_equals_brute_force(seed in 1u64..u64::MAX, c in prop::array::uniform3(-0.02..0.12f64), r in 0.001..0.03f64) {
+            let mesh = soup(seed, 200);
+            let bvh = MeshBvh::build(mesh.clone()).unwrap();
+            let c = DVec3::from_array(c);
+            let brute = (0..mesh.triangles.len())
+                .filter(|&t| { let [a, b, cc] = mesh.triangle(t); (c - closest_point_on_triangle(c, a, b, cc).0).length() <= r })
+                .count();
+            let mut seen = 0;
+            let n = bvh.sphere_overlap(c, r, |_, q| { assert!(q.distance <= r); seen += 1; });
+            prop_assert_eq!(n, brute);
+            prop_assert_eq!(seen, brute);
+        }
+    }
+}

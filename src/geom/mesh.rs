@@ -11,22 +11,30 @@ use std::collections::HashMap;
 /// Why a mesh was refused. Every message names the mesh's source (file name or generator).
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
-    #[error("{source_name}: mesh has no triangles; export it with geometry, or check the object/mesh name")]
+    #[error(
+        "{source_name}: mesh has no triangles; export it with geometry, or check the object/mesh name"
+    )]
     Empty { source_name: String },
-    #[error("{source_name}: vertex {index} is not finite ({value}); re-export the mesh without NaN/inf positions")]
+    #[error(
+        "{source_name}: vertex {index} is not finite ({value}); re-export the mesh without NaN/inf positions"
+    )]
     NonFiniteVertex {
         source_name: String,
         index: usize,
         value: String,
     },
-    #[error("{source_name}: triangle {triangle} uses vertex {index} but the mesh has only {count} vertices; the file is corrupt or truncated")]
+    #[error(
+        "{source_name}: triangle {triangle} uses vertex {index} but the mesh has only {count} vertices; the file is corrupt or truncated"
+    )]
     IndexOutOfRange {
         source_name: String,
         triangle: usize,
         index: u32,
         count: usize,
     },
-    #[error("{source_name}: {count} of {total} triangles are degenerate (zero area or repeated vertex, first is triangle {first}); clean the mesh (merge by distance, remove degenerate faces) and re-export")]
+    #[error(
+        "{source_name}: {count} of {total} triangles are degenerate (zero area or repeated vertex, first is triangle {first}); clean the mesh (merge by distance, remove degenerate faces) and re-export"
+    )]
     Degenerate {
         source_name: String,
         count: usize,
@@ -94,7 +102,11 @@ impl TriMesh {
         let mut degenerate = 0usize;
         let mut first = usize::MAX;
         for (t, &[a, b, c]) in triangles.iter().enumerate() {
-            let (a, b, c) = (vertices[a as usize], vertices[b as usize], vertices[c as usize]);
+            let (a, b, c) = (
+                vertices[a as usize],
+                vertices[b as usize],
+                vertices[c as usize],
+            );
             let area2 = (b - a).cross(c - a).length_squared();
             if area2 <= (DEGENERATE_REL_AREA * diag2).powi(2) || a == b || b == c || a == c {
                 degenerate += 1;
@@ -116,7 +128,9 @@ impl TriMesh {
             );
         }
         if nonmanifold_edges > 0 {
-            log::warn!("{source_name}: {nonmanifold_edges} edges are shared by more than two triangles");
+            log::warn!(
+                "{source_name}: {nonmanifold_edges} edges are shared by more than two triangles"
+            );
         }
         Ok(Self {
             vertices,
@@ -218,7 +232,9 @@ mod tests {
     fn bad_meshes_are_refused_with_the_source_named() {
         let (mut v, t) = tetra();
         v[2].y = f64::NAN;
-        let e = TriMesh::new(v, t.clone(), "nan.obj").unwrap_err().to_string();
+        let e = TriMesh::new(v, t.clone(), "nan.obj")
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("nan.obj: vertex 2 is not finite"), "{e}");
 
         let (v, mut t) = tetra();
@@ -231,7 +247,9 @@ mod tests {
         let e = TriMesh::new(v, t, "deg.obj").unwrap_err().to_string();
         assert!(e.contains("1 of 4 triangles are degenerate"), "{e}");
 
-        let e = TriMesh::new(vec![], vec![], "empty.glb").unwrap_err().to_string();
+        let e = TriMesh::new(vec![], vec![], "empty.glb")
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("empty.glb: mesh has no triangles"), "{e}");
     }
 

@@ -10,5 +10,5 @@ pub mod mesh;
 pub mod query;
 pub mod shapes;
 
-
+pub use bvh::MeshBvh;
 pub use mesh::{MeshError, TriMesh};

@@ -1,1 +1,646 @@
-//! (being written)
+//! Soft-finger proxies: the compliant fingertips h̃ of eq 8–9.
+//!
+//! Each animated fingertip is a sphere god-object (Zilles & Salisbury 1995) with the
+//! soft-finger friction model of Barbagli et al. 2004: it tracks its reference fingertip h_i
+//! (eq 7) but never enters a mesh, sticks while the reference stays inside the static friction
+//! cone projected from the contact, slides to the dynamic cone's boundary otherwise, and limits
+//! its twist about the contact normal by torsional friction proportional to the cone.
+//!
+//! Why a sphere with exact queries rather than a point with a penetration tolerance: the
+//! fingertip pad has a size, grasps of small features (the hourglass waist, a pawn's neck)
+//! depend on it, and the force of eq 10 must not jump when a point proxy would catch on an
+//! edge. The swept query makes the no-penetration promise hold for arbitrarily fast motion;
+//! the closest-point query keeps the proxy on the surface when sliding over convex regions.
+//!
+//! A proxy in contact is stored in the touched object's frame, so when physics moves the
+//! object the fingertip moves with it (a grasped block carries the fingers along) and friction
+//! is evaluated relative to the object's surface. Free proxies are stored in the world frame.
+//! Objects that move into a free proxy push it (relative sweep in the object's frame).
+
+use crate::geom::MeshBvh;
+use crate::math::{Pose, twist_swing};
+use glam::{DQuat, DVec3};
+use std::sync::Arc;
+
+/// Soft-finger parameters. Defaults follow the paper's setup and Barbagli et al.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ProxyParams {
+    /// Fingertip sphere radius, metres.
+    pub radius: f64,
+    /// Static friction coefficient μs: the proxy sticks while |tangential| ≤ μs·depth.
+    pub mu_static: f64,
+    /// Dynamic friction coefficient μd: a sliding proxy stops at |tangential| = μd·depth.
+    pub mu_dynamic: f64,
+    /// Torsional coefficient μt (dimensionless): the allowed twist about the normal is
+    /// μt·(μ·depth)/radius, i.e. the friction cone's radius seen as an arc on the pad.
+    pub torsion: f64,
+    /// Gap kept after a swept contact, so the next sweep starts outside (numerical skin).
+    pub skin: f64,
+    /// Extra distance beyond `radius` at which the proxy still counts as touching.
+    pub contact_margin: f64,
+    /// Collide-and-slide iterations per update (3 constraint planes make a corner).
+    pub max_iterations: usize,
+}
+
+impl Default for ProxyParams {
+    fn default() -> Self {
+        Self {
+            radius: 0.005,
+            mu_static: 0.5,
+            mu_dynamic: 0.4,
+            torsion: 0.5,
+            skin: 1e-8,
+            contact_margin: 2e-5,
+            max_iterations: 4,
+        }
+    }
+}
+
+/// A rigid object the proxies can touch: its mesh BVH and its pose this tick and last tick.
+#[derive(Clone, Debug)]
+pub struct ProxyObject {
+    pub bvh: Arc<MeshBvh>,
+    pub pose: Pose,
+    pub prev_pose: Pose,
+}
+
+impl ProxyObject {
+    pub fn new(bvh: Arc<MeshBvh>, pose: Pose) -> Self {
+        Self {
+            bvh,
+            pose,
+            prev_pose: pose,
+        }
+    }
+
+    /// Sets this tick's pose, remembering the last one for relative motion.
+    pub fn set_pose(&mut self, pose: Pose) {
+        self.prev_pose = self.pose;
+        self.pose = pose;
+    }
+}
+
+/// What a proxy touches after an update.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProxyContact {
+    /// Index into the objects slice.
+    pub object: usize,
+    /// Outward surface normal at the contact, world frame.
+    pub normal: DVec3,
+    /// Contact point on the object's surface, world frame (where −f is applied, eq 10).
+    pub point: DVec3,
+    /// Depth of the reference below the proxy's tangent plane, metres (≥ 0).
+    pub depth: f64,
+    /// Whether the proxy slid this tick (dynamic friction) rather than stuck.
+    pub sliding: bool,
+    /// Whether the twist about the normal slipped this tick.
+    pub twisting: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Anchor {
+    World,
+    Object(usize),
+}
+
+/// One fingertip's soft-finger proxy. Allocation-free to update.
+#[derive(Clone, Debug)]
+pub struct FingerProxy {
+    params: ProxyParams,
+    anchor: Anchor,
+    /// Position and orientation in the anchor's frame.
+    local_pos: DVec3,
+    local_rot: DQuat,
+    /// World position at the end of the last update (for objects moving into a free proxy).
+    last_world: DVec3,
+    /// Contact normal in the anchor object's frame.
+    local_normal: DVec3,
+    hint: Option<u32>,
+    sliding: bool,
+    twisting: bool,
+    contact: Option<ProxyContact>,
+    initialised: bool,
+}
+
+struct Hit {
+    t: f64,
+    object: usize,
+    triangle: u32,
+}
+
+impl FingerProxy {
+    pub fn new(params: ProxyParams) -> Self {
+        Self {
+            params,
+            anchor: Anchor::World,
+            local_pos: DVec3::ZERO,
+            local_rot: DQuat::IDENTITY,
+            last_world: DVec3::ZERO,
+            local_normal: DVec3::Y,
+            hint: None,
+            sliding: false,
+            twisting: false,
+            contact: None,
+            initialised: false,
+        }
+    }
+
+    pub fn params(&self) -> &ProxyParams {
+        &self.params
+    }
+
+    pub fn set_params(&mut self, params: ProxyParams) {
+        self.params = params;
+    }
+
+    pub fn contact(&self) -> Option<&ProxyContact> {
+        self.contact.as_ref()
+    }
+
+    /// Forgets all state; the next update places the proxy at its reference (pushed out of
+    /// any mesh it would start in).
+    pub fn reset(&mut self) {
+        *self = Self::new(self.params);
+    }
+
+    /// The compliant fingertip pose h̃_i in the world frame (eq 8).
+    pub fn pose(&self, objects: &[ProxyObject]) -> Pose {
+        match self.anchor {
+            Anchor::World => Pose::new(self.local_rot, self.local_pos),
+            Anchor::Object(k) => objects[k]
+                .pose
+                .mul_pose(&Pose::new(self.local_rot, self.local_pos)),
+        }
+    }
+
+    /// Advances the proxy toward the reference fingertip pose `reference` (world frame, eq 7)
+    /// and returns the compliant pose h̃_i (eq 9). Objects must keep their indices between
+    /// calls. A non-finite reference leaves the proxy where it is.
+    pub fn update(&mut self, reference: &Pose, objects: &[ProxyObject]) -> Pose {
+        if !reference.is_finite() {
+            return self.pose(objects);
+        }
+        if let Anchor::Object(k) = self.anchor
+            && k >= objects.len()
+        {
+            self.reset();
+        }
+        let r = self.params.radius;
+        let h = reference.translation;
+
+        let mut p = if self.initialised {
+            self.start_position(objects)
+        } else {
+            self.initialised = true;
+            self.local_rot = reference.rotation;
+            self.push_out(h, objects)
+        };
+
+        // Friction decision against the contact we held at the end of the last tick.
+        let mut target = h;
+        let mut slid = false;
+        if let (Anchor::Object(k), Some(_)) = (self.anchor, self.contact) {
+            let n = objects[k].pose.transform_vector(self.local_normal);
+            let (t, s) = self.friction_target(p, h, n, self.sliding);
+            target = t;
+            slid = s;
+        }
+
+        // Collide and slide toward the target; a fresh impact applies the cone again.
+        let mut planes = [DVec3::ZERO; 3];
+        let mut nplanes = 0usize;
+        let mut disp = target - p;
+        for _ in 0..self.params.max_iterations {
+            if disp.length_squared() < 1e-30 {
+                break;
+            }
+            let Some(hit) = self.sweep_all(p, disp, objects) else {
+                p += disp;
+                break;
+            };
+            p += disp * hit.t;
+            let n = self.hit_normal(p, &hit, objects);
+            p += n * self.params.skin;
+            // A first impact from free flight applies the cone against this new surface; later
+            // hits (creases, corners) only constrain what is left of the motion.
+            let fresh = self.contact.is_none() && nplanes == 0;
+            let mut rest = if fresh {
+                let (t, s) = self.friction_target(p, h, n, false);
+                slid |= s;
+                t - p
+            } else {
+                disp * (1.0 - hit.t)
+            };
+            if nplanes < 3 {
+                planes[nplanes] = n;
+                nplanes += 1;
+            }
+            rest = constrain(rest, &planes[..nplanes]);
+            disp = rest;
+        }
+
+        // Stay on the surface while the reference is still pressing into it: sliding along a
+        // tangent plane over a convex region would otherwise lift the pad off.
+        if let Some(c) = self.nearest_contact(p, objects, r + (target - p).length().max(1e-4)) {
+            let gap = c.distance - r - self.params.skin;
+            let n = c.normal;
+            if gap > 0.0 && (p - h).dot(n) > 0.0 {
+                let step = -n * gap;
+                match self.sweep_all(p, step, objects) {
+                    Some(hit) => p += step * hit.t + n * self.params.skin,
+                    None => p += step,
+                }
+            }
+        }
+
+        self.finish(p, h, reference.rotation, slid, objects)
+    }
+
+    /// Where the proxy starts this tick: carried by the object it touches, or pushed by an
+    /// object that moved into it.
+    fn start_position(&mut self, objects: &[ProxyObject]) -> DVec3 {
+        match self.anchor {
+            Anchor::Object(k) => objects[k].pose.transform_point(self.local_pos),
+            Anchor::World => {
+                let mut p = self.local_pos;
+                for o in objects {
+                    if o.pose == o.prev_pose {
+                        continue;
+                    }
+                    // Relative motion of the proxy in the object's frame over this tick.
+                    let from = o.prev_pose.inverse_transform_point(self.last_world);
+                    let to = o.pose.inverse_transform_point(p);
+                    if let Some(hit) = o.bvh.sweep_sphere(from, to - from, self.params.radius) {
+                        let touch = from + (to - from) * hit.t;
+                        let n = o
+                            .bvh
+                            .closest_point(touch, f64::INFINITY, Some(hit.triangle))
+                            .map_or(DVec3::ZERO, |c| (touch - c.point).normalize_or_zero());
+                        p = o.pose.transform_point(touch + n * self.params.skin);
+                    }
+                }
+                p
+            }
+        }
+    }
+
+    /// Places a fresh proxy at `h`, or just outside the surface if `h` is inside or too close.
+    fn push_out(&mut self, h: DVec3, objects: &[ProxyObject]) -> DVec3 {
+        let r = self.params.radius;
+        let mut p = h;
+        for o in objects {
+            let local = o.pose.inverse_transform_point(p);
+            if let Some(c) = o.bvh.closest_point(local, f64::INFINITY, None) {
+                let sd = c.signed_distance(local);
+                if sd < r {
+                    let out = c.point + c.normal * (r + self.params.skin);
+                    p = o.pose.transform_point(out);
+                }
+            }
+        }
+        p
+    }
+
+    /// The friction-cone rule (Barbagli et al. 2004): with the reference `h` a depth δ below
+    /// the tangent plane through the proxy at `p` (normal `n`), stick while the tangential
+    /// offset is within μ·δ (μs from rest, μd while already sliding), else slide until it
+    /// equals μd·δ. A reference above the plane releases the contact: go straight to it.
+    fn friction_target(&self, p: DVec3, h: DVec3, n: DVec3, sliding: bool) -> (DVec3, bool) {
+        let depth = (p - h).dot(n);
+        if depth <= 0.0 {
+            return (h, false);
+        }
+        let tangential = (h - p) + n * depth;
+        let tl = tangential.length();
+        let mu_stick = if sliding {
+            self.params.mu_dynamic
+        } else {
+            self.params.mu_static
+        };
+        if tl <= mu_stick * depth {
+            return (p, false);
+        }
+        let keep = self.params.mu_dynamic * depth;
+        (p + tangential * ((tl - keep) / tl), true)
+    }
+
+    fn sweep_all(&self, p: DVec3, disp: DVec3, objects: &[ProxyObject]) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        for (k, o) in objects.iter().enumerate() {
+            let lo = o.pose.inverse_transform_point(p);
+            let ld = o.pose.inverse_transform_vector(disp);
+            if let Some(h) = o.bvh.sweep_sphere(lo, ld, self.params.radius)
+                && best.as_ref().is_none_or(|b| h.t < b.t)
+            {
+                best = Some(Hit {
+                    t: h.t,
+                    object: k,
+                    triangle: h.triangle,
+                });
+            }
+        }
+        best
+    }
+
+    /// World-frame contact normal at a swept hit: from the touched point to the centre.
+    fn hit_normal(&self, p: DVec3, hit: &Hit, objects: &[ProxyObject]) -> DVec3 {
+        let o = &objects[hit.object];
+        let local = o.pose.inverse_transform_point(p);
+        let n = o
+            .bvh
+            .closest_point(local, self.params.radius * 2.0, Some(hit.triangle))
+            .map(|c| (local - c.point).try_normalize().unwrap_or(c.normal))
+            .unwrap_or(DVec3::Y);
+        o.pose.transform_vector(n)
+    }
+
+    /// Closest surface point over all objects within `max_distance` of the centre `p`.
+    fn nearest_contact(
+        &mut self,
+        p: DVec3,
+        objects: &[ProxyObject],
+        max_distance: f64,
+    ) -> Option<NearestContact> {
+        let mut best: Option<NearestContact> = None;
+        let mut bound = max_distance;
+        for (k, o) in objects.iter().enumerate() {
+            let local = o.pose.inverse_transform_point(p);
+            if o.bvh.bounds_distance(local) > bound {
+                continue;
+            }
+            let hint = match self.anchor {
+                Anchor::Object(a) if a == k => self.hint,
+                _ => None,
+            };
+            if let Some(c) = o.bvh.closest_point(local, bound, hint) {
+                bound = c.distance;
+                let n_local = (local - c.point).try_normalize().unwrap_or(c.normal);
+                best = Some(NearestContact {
+                    object: k,
+                    distance: c.distance,
+                    normal: o.pose.transform_vector(n_local),
+                    normal_local: n_local,
+                    point: o.pose.transform_point(c.point),
+                    triangle: c.triangle,
+                });
+            }
+        }
+        best
+    }
+
+    /// Decides the contact state, anchors the proxy, and applies torsional friction.
+    fn finish(
+        &mut self,
+        p: DVec3,
+        h: DVec3,
+        reference_rot: DQuat,
+        slid: bool,
+        objects: &[ProxyObject],
+    ) -> Pose {
+        let r = self.params.radius;
+        let prev_rot = match self.anchor {
+            Anchor::World => self.local_rot,
+            Anchor::Object(k) => objects[k].pose.rotation * self.local_rot,
+        };
+        let touching = self
+            .nearest_contact(p, objects, r + self.params.contact_margin)
+            .filter(|c| (p - h).dot(c.normal) > 0.0);
+        self.last_world = p;
+        match touching {
+            None => {
+                self.anchor = Anchor::World;
+                self.local_pos = p;
+                self.local_rot = reference_rot;
+                self.contact = None;
+                self.sliding = false;
+                self.twisting = false;
+                self.hint = None;
+                Pose::new(reference_rot, p)
+            }
+            Some(c) => {
+                let depth = (p - h).dot(c.normal);
+                // Torsional friction: only the twist about the normal is resisted; swing
+                // (rolling) follows the reference.
+                let delta = reference_rot * prev_rot.inverse();
+                let (twist, swing) = twist_swing(delta, c.normal);
+                let mu = if self.twisting {
+                    self.params.mu_dynamic
+                } else {
+                    self.params.mu_static
+                };
+                let limit_stick = self.params.torsion * mu * depth / r;
+                let limit_slip = self.params.torsion * self.params.mu_dynamic * depth / r;
+                let (moved, twisting) = if twist.abs() <= limit_stick {
+                    (0.0, false)
+                } else {
+                    (twist - limit_slip.copysign(twist), true)
+                };
+                let rot = (DQuat::from_axis_angle(c.normal, moved) * swing * prev_rot).normalize();
+                let o = &objects[c.object];
+                self.anchor = Anchor::Object(c.object);
+                self.local_pos = o.pose.inverse_transform_point(p);
+                self.local_rot = o.pose.rotation.inverse() * rot;
+                self.local_normal = c.normal_local;
+                self.hint = Some(c.triangle);
+                self.sliding = slid;
+                self.twisting = twisting;
+                self.contact = Some(ProxyContact {
+                    object: c.object,
+                    normal: c.normal,
+                    point: c.point,
+                    depth,
+                    sliding: slid,
+                    twisting,
+                });
+                Pose::new(rot, p)
+            }
+        }
+    }
+}
+
+struct NearestContact {
+    object: usize,
+    distance: f64,
+    normal: DVec3,
+    normal_local: DVec3,
+    point: DVec3,
+    triangle: u32,
+}
+
+/// Removes from `v` the parts that push into any constraint plane (collide-and-slide):
+/// one plane → slide in it, two → slide along their crease, three → a corner, stop.
+fn constrain(v: DVec3, planes: &[DVec3]) -> DVec3 {
+    match planes {
+        [] => v,
+        [n] => {
+            let d = v.dot(*n);
+            if d < 0.0 { v - *n * d } else { v }
+        }
+        [n0, n1] => {
+            let v1 = constrain(v, &[*n1]);
+            if v1.dot(*n0) >= 0.0 {
+                return v1;
+            }
+            let v0 = constrain(v, &[*n0]);
+            if v0.dot(*n1) >= 0.0 {
+                return v0;
+            }
+            let crease = n0.cross(*n1);
+            match crease.try_normalize() {
+                Some(c) => c * v.dot(c),
+                None => constrain(v, &[*n0]),
+            }
+        }
+        _ => {
+            let v2 = constrain(v, &planes[..2]);
+            if planes.iter().all(|n| v2.dot(*n) >= -1e-15) {
+                v2
+            } else {
+                DVec3::ZERO
+            }
+        }
+    }
+}
+
+/// Deepest penetration of a sphere of radius `r` at world position `p` into any object
+/// (0 when clear). For tests and benchmarks, not the real-time path.
+pub fn penetration_depth(p: DVec3, r: f64, objects: &[ProxyObject]) -> f64 {
+    objects
+        .iter()
+        .filter_map(|o| {
+            let local = o.pose.inverse_transform_point(p);
+            o.bvh
+                .closest_point(local, f64::INFINITY, None)
+                .map(|c| r - c.signed_distance(local))
+        })
+        .fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::TriMesh;
+
+    /// 10 cm cube centred on the origin, 12 triangles, outward winding.
+    fn cube_object() -> Vec<ProxyObject> {
+        let h = 0.05;
+        let v: Vec<DVec3> = (0..8)
+            .map(|i| {
+                DVec3::new(
+                    if i & 1 == 0 { -h } else { h },
+                    if i & 2 == 0 { -h } else { h },
+                    if i & 4 == 0 { -h } else { h },
+                )
+            })
+            .collect();
+        let t = vec![
+            [0, 2, 3],
+            [0, 3, 1],
+            [4, 5, 7],
+            [4, 7, 6],
+            [0, 1, 5],
+            [0, 5, 4],
+            [2, 6, 7],
+            [2, 7, 3],
+            [0, 4, 6],
+            [0, 6, 2],
+            [1, 3, 7],
+            [1, 7, 5],
+        ];
+        let mesh = TriMesh::new(v, t, "cube").unwrap();
+        assert!(mesh.signed_volume() > 0.0);
+        vec![ProxyObject::new(
+            Arc::new(MeshBvh::build(mesh).unwrap()),
+            Pose::IDENTITY,
+        )]
+    }
+
+    fn at(p: DVec3) -> Pose {
+        Pose::from_translation(p)
+    }
+
+    /// Brings a proxy into contact with the top face at (x, z), reference `depth` below.
+    fn pressed(objects: &[ProxyObject], depth: f64) -> FingerProxy {
+        let mut f = FingerProxy::new(ProxyParams::default());
+        f.update(&at(DVec3::new(0.0, 0.06, 0.0)), objects);
+        f.update(&at(DVec3::new(0.0, 0.055 - depth, 0.0)), objects);
+        assert!(f.contact().is_some());
+        f
+    }
+
+    #[test]
+    fn proxy_rests_on_the_surface_with_the_reference_inside() {
+        let objects = cube_object();
+        let f = pressed(&objects, 0.01);
+        let p = f.pose(&objects).translation;
+        assert!((p.y - 0.055).abs() < 1e-6, "{p:?}");
+        assert!(penetration_depth(p, 0.005, &objects) <= 1e-9);
+        let c = f.contact().unwrap();
+        assert!((c.normal - DVec3::Y).length() < 1e-9);
+        assert!((c.depth - 0.01).abs() < 1e-6);
+    }
+
+    #[test]
+    fn sticks_inside_the_static_cone_and_slides_to_the_dynamic_boundary() {
+        let objects = cube_object();
+        let depth = 0.01;
+        let mut f = pressed(&objects, depth);
+        let p0 = f.pose(&objects).translation;
+        // Tangential offset 0.45·depth < μs·depth: no motion at all.
+        let h = DVec3::new(0.45 * depth, 0.055 - depth, 0.0);
+        let p1 = f.update(&at(h), &objects).translation;
+        assert!((p1 - p0).length() < 1e-12, "moved {:?}", p1 - p0);
+        assert!(!f.contact().unwrap().sliding);
+        // 0.8·depth > μs·depth: slides until the offset is μd·depth (angle atan μd).
+        let h = DVec3::new(0.8 * depth, 0.055 - depth, 0.0);
+        let p2 = f.update(&at(h), &objects).translation;
+        let rel = p2 - h;
+        let angle = rel.cross(DVec3::Y).length().atan2(rel.dot(DVec3::Y));
+        assert!((angle - 0.4f64.atan()).abs() < 1e-6, "angle {angle}");
+        assert!(f.contact().unwrap().sliding);
+    }
+
+    #[test]
+    fn fast_motion_through_the_object_never_penetrates() {
+        let objects = cube_object();
+        let mut f = FingerProxy::new(ProxyParams::default());
+        f.update(&at(DVec3::new(0.01, 0.2, 0.0)), &objects);
+        // One tick straight through the whole cube and out the other side.
+        let p = f
+            .update(&at(DVec3::new(0.01, -0.2, 0.0)), &objects)
+            .translation;
+        assert!(penetration_depth(p, 0.005, &objects) <= 1e-9);
+        assert!(p.y > 0.05, "proxy tunnelled to {p:?}");
+    }
+
+    #[test]
+    fn twist_is_bounded_by_the_torsional_limit() {
+        let objects = cube_object();
+        let depth = 0.01;
+        let mut f = pressed(&objects, depth);
+        let params = *f.params();
+        let h = DVec3::new(0.0, 0.055 - depth, 0.0);
+        for angle in [0.1f64, 0.5, 1.0] {
+            let reference = Pose::new(DQuat::from_rotation_y(angle), h);
+            let pose = f.update(&reference, &objects);
+            let (twist, _) = twist_swing(reference.rotation * pose.rotation.inverse(), DVec3::Y);
+            let c = f.contact().unwrap();
+            let limit = params.torsion * params.mu_static * c.depth / params.radius;
+            assert!(twist.abs() <= limit + 1e-9, "twist {twist} > {limit}");
+        }
+    }
+
+    #[test]
+    fn a_moving_object_carries_the_stuck_proxy() {
+        let mut objects = cube_object();
+        let depth = 0.01;
+        let mut f = pressed(&objects, depth);
+        let shift = DVec3::new(0.002, 0.0, 0.0);
+        objects[0].set_pose(Pose::from_translation(shift));
+        let h = DVec3::new(0.0, 0.055 - depth, 0.0);
+        let p = f.update(&at(h), &objects).translation;
+        // The reference stayed put, the surface moved 2 mm under it: within the static cone
+        // (2 mm < 0.5·10 mm), so the pad moves with the surface.
+        assert!((p.x - 0.002).abs() < 1e-9, "{p:?}");
+    }
+}
