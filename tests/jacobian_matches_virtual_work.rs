@@ -167,8 +167,7 @@ proptest! {
             let mut du = [0.0; INPUT_DIM];
             du[c] = 1.0;
             let motion = fd_motion(&tracker, &i, &shape, &du, EPS);
-            for k in 0..shape.n {
-                let (dp, dw) = motion[k];
+            for (k, &(dp, dw)) in motion.iter().enumerate().take(shape.n) {
                 let lin = j.linear[k][c];
                 prop_assert!((lin - dp).length() <= 1e-6 * (1.0 + dp.length()),
                     "finger {k} col {c}: J {lin:?} vs FD {dp:?}");

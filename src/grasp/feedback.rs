@@ -114,9 +114,9 @@ pub fn jacobian(
             }
         }
     }
-    for k in 0..3 {
-        j.angular[k] = omega[k];
-        j.angular[3 + k] = -omega[k];
+    j.angular[..3].copy_from_slice(&omega);
+    for (neg, w) in j.angular[3..].iter_mut().zip(&omega) {
+        *neg = -*w;
     }
 
     for (i, f) in shape.fingers().iter().take(n).enumerate() {

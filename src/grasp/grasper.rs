@@ -196,10 +196,12 @@ impl GrasperTracker {
         let diff = a - b;
         let aperture = diff.length();
         let position = 0.5 * p.scale * (a + b);
-        if !(a.is_finite() && b.is_finite() && dir_finite)
-            || !aperture.is_finite()
-            || !position.is_finite()
-        {
+        let all_finite = a.is_finite()
+            && b.is_finite()
+            && dir_finite
+            && aperture.is_finite()
+            && position.is_finite();
+        if !all_finite {
             return self.result(Some(Degeneracy::NonFinite));
         }
 
