@@ -240,6 +240,45 @@ mod tests {
         }
     }
 
+    /// Eq 7 in the world: tips on the circle of radius r/2 around g_p in the grasp plane,
+    /// pads facing g_p, and a short `out` only fills what fits.
+    #[test]
+    fn reference_tips_compose_grasper_and_local_frames() {
+        use crate::grasp::grasper::{FingertipInput, GrasperParams, GrasperTracker};
+        let up = GrasperTracker::new(GrasperParams::default()).update(&FingertipInput {
+            thumb: DVec3::new(0.03, -0.01, 0.02),
+            index: DVec3::new(-0.02, 0.015, -0.01),
+            index_dir: Some(DVec3::new(0.3, -0.4, -1.0)),
+        });
+        let g = up.grasper;
+        let shape = Morphology::Human.default_shape();
+        let mut out = [Pose::IDENTITY; MAX_FINGERS];
+        reference_tips(&g, &shape, &mut out);
+        let e3 = g.pose.rotation * DVec3::Z;
+        for (k, tip) in out.iter().take(shape.n).enumerate() {
+            let rel = tip.translation - g.pose.translation;
+            assert!(
+                (rel.length() - 0.5 * g.aperture).abs() < 1e-15,
+                "finger {k}"
+            );
+            assert!(rel.dot(e3).abs() < 1e-15);
+            let pad = tip.rotation * DVec3::Z;
+            assert!((pad + rel.normalize()).length() < 1e-12, "finger {k}");
+            assert!((tip.rotation * DVec3::Y - e3).length() < 1e-12);
+        }
+        // The thumb sits on the +e1 (thumb input) side of the grasp centre.
+        let thumb_dir = g.pose.rotation * DVec3::X;
+        assert!(
+            ((out[0].translation - g.pose.translation).normalize() - thumb_dir).length() < 1e-12
+        );
+        let mut short = [Pose::IDENTITY; 2];
+        reference_tips(&g, &shape, &mut short);
+        assert_eq!(short[..], out[..2]);
+        let mut untouched = [Pose::IDENTITY; MAX_FINGERS];
+        reference_tips(&g, &Morphology::Pinch.default_shape(), &mut untouched);
+        assert!(untouched[2..].iter().all(|p| *p == Pose::IDENTITY));
+    }
+
     #[test]
     fn circular_shapes_lie_on_the_aperture_circle() {
         let r = 0.07;
