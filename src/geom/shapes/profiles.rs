@@ -39,7 +39,8 @@ pub fn hourglass_profile(points: usize) -> Result<Vec<(f64, f64)>, ShapeError> {
     let mut profile = join_pieces("hourglass", &[&bottom, &side, &top], points)?;
     // Snap the side samples back onto the curve (the dense polyline is a chord of it).
     let last = profile.len() - 1;
-    for p in &mut profile[1..last] {
+    // Cap points (y = ±h exactly, since a horizontal segment interpolates y exactly) stay.
+    for p in profile[1..last].iter_mut().filter(|p| p.1.abs() < h) {
         p.0 = hourglass_radius(p.1);
     }
     Ok(profile)
