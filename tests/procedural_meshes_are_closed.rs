@@ -6,7 +6,6 @@ use graspxr::geom::TriMesh;
 use graspxr::geom::shapes::{self, HOURGLASS_VOLUME};
 use std::collections::HashSet;
 use std::f64::consts::PI;
-use std::time::Instant;
 
 /// Asserts closure, manifoldness and V − E + F = 2, and returns the signed volume.
 fn assert_closed_sphere_like(m: &TriMesh) -> f64 {

@@ -216,7 +216,9 @@ mod tests {
         assert_eq!(p[39], (0.0, 0.05));
         assert!(p.contains(&(0.04, -0.05)) && p.contains(&(0.04, 0.05)));
         assert!((hourglass_radius(0.0) - 0.02).abs() < 1e-15);
-        let min_r = p[1..39].iter().map(|q| q.0).fold(f64::INFINITY, f64::min);
+        let side: Vec<_> = p.iter().filter(|q| q.1.abs() < 0.05).collect();
+        assert!(side.iter().all(|q| q.0 == hourglass_radius(q.1)));
+        let min_r = side.iter().map(|q| q.0).fold(f64::INFINITY, f64::min);
         assert!((0.02..0.0201).contains(&min_r), "{min_r}");
     }
 
