@@ -1,1 +1,193 @@
-//! (being written)
+//! Adaptive grasp shaping, §5 of the paper (eq 13–18).
+//!
+//! While the user holds an object, the shape the compliant fingertips actually take is
+//! recorded as a sample θ_s paired with a context c_s (eq 13–15). Later, at every control
+//! step, Gaussian-process regression over those samples (eq 16–18) moves the shaping
+//! parameters θ away from the default grasp θ_d when the grasper is near places where samples
+//! were taken, so the hand preshapes to the local surface instead of relying on finger
+//! compliance alone.
+//!
+//! | eq | where |
+//! |---|---|
+//! | 13 sample set S | [`SampleSet`], file format in `docs/formats/shaping-samples.md` |
+//! | 14 context c = ᵒp | [`context_of`] |
+//! | 15 shaping parameters of a compliant hand | [`sample_from_compliant`] |
+//! | 16 squared-exponential kernel | [`Hyper`], [`Gpr`] |
+//! | 17–18 GPR with prior mean θ_d | [`Gpr::predict`], [`Gpr::predict_with_variance`] |
+//! | §7 "hyperparameters set manually" | [`fit_hyperparameters`], [`spawn_fit`] |
+//!
+//! Real-time split: [`Gpr::predict`] is the only call meant for the haptic thread; it does
+//! not allocate once the model is built. Adding a sample is O(m²) and may allocate; fitting
+//! hyperparameters is O(m³) per iteration and runs on its own thread.
+
+mod fit;
+mod gpr;
+mod sample;
+mod samples;
+
+pub use fit::{
+    FitJob, fit_hyperparameters, log_marginal_likelihood, log_marginal_likelihood_with_gradient,
+    spawn_fit,
+};
+pub use gpr::Gpr;
+pub use sample::{FingerSample, FingerSamples, sample_from_compliant, take_sample};
+pub use samples::{FORMAT_NAME, FORMAT_VERSION, SampleSet, ShapingSample};
+
+use crate::math::Pose;
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// Hyperparameters of the squared-exponential kernel of eq 16 plus observation noise.
+///
+/// The paper (§7) names hand-set values as a limitation; [`fit_hyperparameters`] picks them
+/// by maximum marginal likelihood instead, but a set still carries its current values so a
+/// model can be built without waiting for a fit.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Hyper {
+    /// Kernel width l in metres of context space: how far from a sample its shape still
+    /// pulls the hand. Roughly the size of the object features being adapted to.
+    pub length_scale: f64,
+    /// Signal standard deviation σ_f: the largest expected departure of θ from θ_d, in
+    /// the mixed units of θ (metres for ρ and z, radians for φ).
+    pub sigma_f: f64,
+    /// Observation noise σ_n added to K's diagonal. Non-zero noise keeps K positive definite
+    /// when two samples are taken at almost the same context.
+    pub sigma_n: f64,
+}
+
+impl Default for Hyper {
+    /// Hand-scale defaults: 3 cm features, departures of a few cm / a tenth of a radian.
+    fn default() -> Self {
+        Self {
+            length_scale: 0.03,
+            sigma_f: 0.1,
+            sigma_n: 1e-3,
+        }
+    }
+}
+
+impl Hyper {
+    /// Bounds used by the fit (and by validation of a file): l in [1 mm, 1 m] covers fingertip
+    /// to whole-object features; σ_n ≥ 1e-6 keeps K's condition number representable.
+    pub const LENGTH_SCALE_MIN: f64 = 1e-3;
+    pub const LENGTH_SCALE_MAX: f64 = 1.0;
+    pub const SIGMA_F_MIN: f64 = 1e-6;
+    pub const SIGMA_F_MAX: f64 = 1e2;
+    pub const SIGMA_N_MIN: f64 = 1e-6;
+    pub const SIGMA_N_MAX: f64 = 1e2;
+
+    /// `Err(reason)` when these values cannot define a kernel (non-finite, l ≤ 0, σ_f ≤ 0,
+    /// σ_n < 0). Deliberately looser than the fit bounds so hand-set values still work.
+    pub fn check(&self) -> Result<(), &'static str> {
+        if !(self.length_scale.is_finite() && self.length_scale > 0.0) {
+            return Err("length_scale must be finite and > 0");
+        }
+        if !(self.sigma_f.is_finite() && self.sigma_f > 0.0) {
+            return Err("sigma_f must be finite and > 0");
+        }
+        if !(self.sigma_n.is_finite() && self.sigma_n >= 0.0) {
+            return Err("sigma_n must be finite and >= 0");
+        }
+        Ok(())
+    }
+
+    /// The same hyperparameters pushed inside the fit bounds.
+    pub fn clamped(&self) -> Hyper {
+        let c = |v: f64, lo: f64, hi: f64| if v.is_finite() { v.clamp(lo, hi) } else { lo };
+        Hyper {
+            length_scale: c(
+                self.length_scale,
+                Self::LENGTH_SCALE_MIN,
+                Self::LENGTH_SCALE_MAX,
+            ),
+            sigma_f: c(self.sigma_f, Self::SIGMA_F_MIN, Self::SIGMA_F_MAX),
+            sigma_n: c(self.sigma_n, Self::SIGMA_N_MIN, Self::SIGMA_N_MAX),
+        }
+    }
+}
+
+/// Every way adaptation can fail. Each message is one line and says what to do about it,
+/// because these surface in a UI status bar.
+#[derive(Debug, thiserror::Error)]
+pub enum AdaptError {
+    #[error(
+        "got {got} fingertips but the prior grasp has {expected} fingers; sample with the same hand morphology as the prior"
+    )]
+    FingerCount { expected: usize, got: usize },
+    #[error("non-finite {what}; check the tracking input before sampling")]
+    NonFinite { what: &'static str },
+    #[error(
+        "fingertip {finger} lies on the grasp axis (radius {rho:.2e} m), so its angle is undefined; sample with the hand closed around the object"
+    )]
+    TipOnAxis { finger: usize, rho: f64 },
+    #[error("invalid hyperparameters: {why}")]
+    BadHyper { why: &'static str },
+    #[error(
+        "the sample at context ({x:.4}, {y:.4}, {z:.4}) makes the covariance matrix not positive definite (it repeats an existing context); drop it or raise sigma_n"
+    )]
+    NotPositiveDefinite { x: f64, y: f64, z: f64 },
+    #[error("{}: {problem}; {fix}", path.display())]
+    File {
+        path: PathBuf,
+        problem: String,
+        fix: &'static str,
+    },
+    #[error("invalid sample set: {0}")]
+    InvalidSet(String),
+    #[error("hyperparameter fit needs at least 2 samples, the set has {0}; add samples first")]
+    TooFewSamples(usize),
+    #[error("hyperparameter fit failed: {0}; keep the current hyperparameters")]
+    Fit(String),
+    #[error("hyperparameter fit thread ended without a result; keep the current hyperparameters")]
+    FitThreadLost,
+}
+
+/// Grasp context of eq 14: the grasper position in the object's frame. Position only,
+/// because the paper found it sufficient and a 3-D input keeps the kernel cheap.
+#[inline]
+pub fn context_of(object: &Pose, grasper: &Pose) -> DVec3 {
+    object.inverse_transform_point(grasper.translation)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DQuat;
+
+    #[test]
+    fn context_is_grasper_position_in_object_frame() {
+        let object = Pose::new(DQuat::from_rotation_z(0.5), DVec3::new(1.0, 2.0, 3.0));
+        let local = DVec3::new(0.01, -0.02, 0.03);
+        let grasper = Pose::new(DQuat::from_rotation_x(1.0), object.transform_point(local));
+        assert!((context_of(&object, &grasper) - local).length() < 1e-14);
+    }
+
+    #[test]
+    fn hyper_check_and_clamp() {
+        assert!(Hyper::default().check().is_ok());
+        let bad = Hyper {
+            length_scale: f64::NAN,
+            sigma_f: -1.0,
+            sigma_n: 0.0,
+        };
+        assert!(bad.check().is_err());
+        let c = bad.clamped();
+        assert!(c.check().is_ok());
+        assert_eq!(c.length_scale, Hyper::LENGTH_SCALE_MIN);
+        assert_eq!(c.sigma_n, Hyper::SIGMA_N_MIN);
+    }
+
+    #[test]
+    fn errors_are_one_line() {
+        let e = AdaptError::File {
+            path: "a/b.json".into(),
+            problem: "version 2 is not supported".into(),
+            fix: "re-export it",
+        };
+        let s = e.to_string();
+        assert!(s.starts_with("a/b.json: "), "{s}");
+        assert!(!s.contains('\n'));
+    }
+}

@@ -1,0 +1,389 @@
+//! The per-object sample set S of eq 13 and its on-disk form
+//! (`docs/formats/shaping-samples.md`).
+
+use super::{AdaptError, FingerSample, FingerSamples, Hyper};
+use crate::grasp::{FingerShape, HandShape, MAX_FINGERS};
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Value of the `format` field; lets a loader reject some other JSON file outright.
+pub const FORMAT_NAME: &str = "graspxr-shaping-samples";
+/// Value of the `version` field this build writes and reads.
+pub const FORMAT_VERSION: u64 = 1;
+
+/// One element (ˢc, ˢθ) of S (eq 13).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShapingSample {
+    /// ˢc: grasper position in the object frame when the sample was taken (eq 14).
+    pub context: DVec3,
+    /// ˢθ without σ (eq 15).
+    pub fingers: FingerSamples,
+}
+
+/// Everything needed to rebuild one object's adaptive shaping: S plus the prior θ_d and
+/// hyperparameters it is regressed against. Kept per object and per hand morphology because
+/// samples of a 4-finger hand mean nothing to a 5-finger one.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SampleSet {
+    /// Name of the object the contexts are relative to.
+    pub object: String,
+    /// Name of the hand morphology the samples were taken with.
+    pub morphology: String,
+    /// θ_d: the prior mean of eq 18 and the source of every σ_i.
+    pub prior: HandShape,
+    pub hyper: Hyper,
+    pub samples: Vec<ShapingSample>,
+}
+
+impl SampleSet {
+    pub fn new(
+        object: impl Into<String>,
+        morphology: impl Into<String>,
+        prior: HandShape,
+        hyper: Hyper,
+    ) -> Self {
+        Self {
+            object: object.into(),
+            morphology: morphology.into(),
+            prior,
+            hyper,
+            samples: Vec::new(),
+        }
+    }
+
+    /// Checks everything a model and the file format rely on; the message names the first
+    /// offending field.
+    pub fn validate(&self) -> Result<(), AdaptError> {
+        self.problem()
+            .map_or(Ok(()), |p| Err(AdaptError::InvalidSet(p)))
+    }
+
+    fn problem(&self) -> Option<String> {
+        if self.object.trim().is_empty() {
+            return Some("field \"object\" is empty".into());
+        }
+        if self.morphology.trim().is_empty() {
+            return Some("field \"morphology\" is empty".into());
+        }
+        let n = self.prior.n;
+        if n == 0 || n > MAX_FINGERS {
+            return Some(format!(
+                "field \"prior\" has {n} fingers, expected 1 to {MAX_FINGERS}"
+            ));
+        }
+        for (i, f) in self.prior.fingers().iter().enumerate() {
+            if ![f.sigma, f.rho, f.phi, f.z].iter().all(|v| v.is_finite()) {
+                return Some(format!("prior finger {i} has a non-finite value"));
+            }
+        }
+        if let Err(why) = self.hyper.check() {
+            return Some(format!("field \"hyper\": {why}"));
+        }
+        for (s, sample) in self.samples.iter().enumerate() {
+            if !sample.context.is_finite() {
+                return Some(format!("sample {s} has a non-finite context"));
+            }
+            if sample.fingers.n != n {
+                return Some(format!(
+                    "sample {s} has {} fingers but the prior has {n}",
+                    sample.fingers.n
+                ));
+            }
+            if !sample.fingers.fingers().iter().all(FingerSample::is_finite) {
+                return Some(format!("sample {s} has a non-finite finger value"));
+            }
+        }
+        None
+    }
+
+    /// Writes the set as a version-1 JSON document. The data goes to a temporary file in
+    /// the same directory that is then renamed over `path`, so a crash mid-write leaves the
+    /// previous file intact rather than a truncated one.
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<(), AdaptError> {
+        let path = path.as_ref();
+        if let Some(problem) = self.problem() {
+            return Err(file_err(
+                path,
+                problem,
+                "fix the set in memory before saving; nothing was written",
+            ));
+        }
+        let doc = FileV1 {
+            format: FORMAT_NAME.into(),
+            version: FORMAT_VERSION,
+            object: self.object.clone(),
+            morphology: self.morphology.clone(),
+            prior: self.prior.fingers().to_vec(),
+            hyper: self.hyper,
+            samples: self
+                .samples
+                .iter()
+                .map(|s| FileSample {
+                    context: s.context.to_array(),
+                    fingers: s.fingers.fingers().to_vec(),
+                })
+                .collect(),
+        };
+        let mut text = serde_json::to_string_pretty(&doc)
+            .map_err(|e| file_err(path, format!("cannot encode: {e}"), "report this as a bug"))?;
+        text.push('\n');
+        write_atomically(path, text.as_bytes())
+    }
+
+    /// Reads a set written by [`SampleSet::save`] (or by hand, see the format document).
+    /// Every failure is an [`AdaptError::File`] naming the file, never a panic.
+    pub fn load(path: impl AsRef<Path>) -> Result<SampleSet, AdaptError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            file_err(
+                path,
+                format!("cannot read: {e}"),
+                "check the path and permissions",
+            )
+        })?;
+        Self::from_json(path, &text)
+    }
+
+    /// Parses the file contents; `path` is only used in error messages.
+    pub fn from_json(path: &Path, text: &str) -> Result<SampleSet, AdaptError> {
+        const FIX_JSON: &str =
+            "the file is not valid JSON; restore it from a backup or re-record the samples";
+        // Header first, so a file from another program or a newer version gets a message
+        // about that rather than about some field it happens to lack.
+        let value: serde_json::Value = serde_json::from_str(text)
+            .map_err(|e| file_err(path, format!("malformed JSON: {e}"), FIX_JSON))?;
+        let Some(obj) = value.as_object() else {
+            return Err(file_err(
+                path,
+                "top level is not a JSON object".into(),
+                FIX_JSON,
+            ));
+        };
+        match obj.get("format").and_then(|v| v.as_str()) {
+            Some(FORMAT_NAME) => {}
+            Some(other) => {
+                return Err(file_err(
+                    path,
+                    format!("\"format\" is \"{other}\", not \"{FORMAT_NAME}\""),
+                    "this is not a shaping-sample file; pick the right file",
+                ));
+            }
+            None => {
+                return Err(file_err(
+                    path,
+                    "missing string field \"format\"".into(),
+                    "add \"format\": \"graspxr-shaping-samples\" if this really is a sample set",
+                ));
+            }
+        }
+        match obj.get("version").and_then(|v| v.as_u64()) {
+            Some(FORMAT_VERSION) => {}
+            Some(v) => {
+                return Err(file_err(
+                    path,
+                    format!(
+                        "version {v} is not supported (this build reads version {FORMAT_VERSION})"
+                    ),
+                    "open it with the graspxr release that wrote it, or re-record the samples",
+                ));
+            }
+            None => {
+                return Err(file_err(
+                    path,
+                    "missing or non-integer field \"version\"".into(),
+                    "add \"version\": 1 if the file follows docs/formats/shaping-samples.md",
+                ));
+            }
+        }
+        // Parse again from the text (not the Value) so errors carry line and column.
+        let doc: FileV1 = serde_json::from_str(text).map_err(|e| {
+            file_err(
+                path,
+                format!("{e}"),
+                "edit the named field to match docs/formats/shaping-samples.md",
+            )
+        })?;
+        let n = doc.prior.len();
+        let prior = HandShape::from_fingers(&doc.prior).ok_or_else(|| {
+            file_err(
+                path,
+                format!("\"prior\" has {n} fingers, expected 1 to {MAX_FINGERS}"),
+                "list one {sigma, rho, phi, z} object per finger",
+            )
+        })?;
+        let mut samples = Vec::with_capacity(doc.samples.len());
+        for (s, fs) in doc.samples.iter().enumerate() {
+            let fingers = FingerSamples::from_fingers(&fs.fingers)
+                .filter(|f| f.n == n)
+                .ok_or_else(|| {
+                    file_err(
+                        path,
+                        format!(
+                            "sample {s} has {} fingers but the prior has {n}",
+                            fs.fingers.len()
+                        ),
+                        "delete that sample or re-record it with the prior's hand morphology",
+                    )
+                })?;
+            samples.push(ShapingSample {
+                context: DVec3::from_array(fs.context),
+                fingers,
+            });
+        }
+        let set = SampleSet {
+            object: doc.object,
+            morphology: doc.morphology,
+            prior,
+            hyper: doc.hyper,
+            samples,
+        };
+        if let Some(problem) = set.problem() {
+            return Err(file_err(
+                path,
+                problem,
+                "edit that field to a finite, non-empty value or delete the sample",
+            ));
+        }
+        Ok(set)
+    }
+}
+
+fn file_err(path: &Path, problem: String, fix: &'static str) -> AdaptError {
+    // Keep the message one line even if a serde message ever contains a newline.
+    let problem = problem.replace(['\n', '\r'], " ");
+    AdaptError::File {
+        path: path.to_path_buf(),
+        problem,
+        fix,
+    }
+}
+
+fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), AdaptError> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let Some(name) = path.file_name() else {
+        return Err(file_err(
+            path,
+            "path has no file name".into(),
+            "give a file path, not a directory",
+        ));
+    };
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(".tmp{}", std::process::id()));
+    let tmp = dir.join(tmp_name);
+    let io = |e: std::io::Error, what: &str| {
+        file_err(
+            path,
+            format!("cannot {what}: {e}"),
+            "check that the directory exists, is writable and has space",
+        )
+    };
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp).map_err(|e| io(e, "create temporary file"))?;
+        f.write_all(bytes).map_err(|e| io(e, "write"))?;
+        f.sync_all().map_err(|e| io(e, "flush"))?;
+        drop(f);
+        std::fs::rename(&tmp, path).map_err(|e| io(e, "replace the file"))
+    })();
+    if result.is_err() {
+        // Best effort: the temporary file is garbage once the rename did not happen.
+        let _ = std::fs::remove_file(&tmp);
+    } else if let Ok(d) = std::fs::File::open(&dir) {
+        // Persist the rename itself; not all platforms allow syncing a directory.
+        let _ = d.sync_all();
+    }
+    result
+}
+
+/// Version-1 document layout. Private: the in-memory types stay free to change while the
+/// file layout is pinned by the format document.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileV1 {
+    format: String,
+    version: u64,
+    object: String,
+    morphology: String,
+    prior: Vec<FingerShape>,
+    hyper: Hyper,
+    samples: Vec<FileSample>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileSample {
+    context: [f64; 3],
+    fingers: Vec<FingerSample>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn set() -> SampleSet {
+        let prior = HandShape::from_fingers(&[
+            FingerShape {
+                sigma: 0.5,
+                rho: 0.01,
+                phi: 0.0,
+                z: 0.0,
+            },
+            FingerShape {
+                sigma: 0.5,
+                rho: 0.01,
+                phi: 3.0,
+                z: 0.01,
+            },
+        ])
+        .expect("2 fingers");
+        let mut s = SampleSet::new("mug", "two-finger", prior, Hyper::default());
+        s.samples.push(ShapingSample {
+            context: DVec3::new(0.1, 0.2, 1.0 / 3.0),
+            fingers: FingerSamples::from_fingers(&[
+                FingerSample {
+                    rho: 0.1 + 0.2,
+                    phi: 1e-300,
+                    z: -0.0,
+                },
+                FingerSample {
+                    rho: -(0.1 + 0.2),
+                    phi: std::f64::consts::PI,
+                    z: 123456.789e-10,
+                },
+            ])
+            .expect("2 fingers"),
+        });
+        s
+    }
+
+    #[test]
+    fn validate_catches_bad_fields() {
+        let mut s = set();
+        assert!(s.validate().is_ok());
+        s.object = " ".into();
+        assert!(s.validate().is_err());
+        let mut s = set();
+        s.samples[0].fingers.n = 1;
+        assert!(s.validate().is_err());
+        let mut s = set();
+        s.samples[0].context.x = f64::NAN;
+        assert!(s.validate().is_err());
+    }
+
+    #[test]
+    fn from_json_round_trip_in_memory() {
+        let s = set();
+        let dir = std::env::temp_dir().join(format!("graspxr-samples-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let p = dir.join("mug.json");
+        s.save(&p).expect("save");
+        let back = SampleSet::load(&p).expect("load");
+        assert_eq!(back, s);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
