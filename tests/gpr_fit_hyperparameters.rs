@@ -92,7 +92,10 @@ fn fit_recovers_known_length_scale_and_improves_lml() {
     assert!(after > before, "LML {before} -> {after}");
     let truth_lml = log_marginal_likelihood(&set, &TRUTH).expect("lml");
     // The optimum is at least as likely as the generating values (up to solver tolerance).
-    assert!(after >= truth_lml - 1e-3 * truth_lml.abs(), "{after} vs truth {truth_lml}");
+    assert!(
+        after >= truth_lml - 1e-3 * truth_lml.abs(),
+        "{after} vs truth {truth_lml}"
+    );
     let ratio = fitted.length_scale / TRUTH.length_scale;
     assert!((0.5..=2.0).contains(&ratio), "fitted {fitted:?}");
     let ratio_f = fitted.sigma_f / TRUTH.sigma_f;

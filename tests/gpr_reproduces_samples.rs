@@ -82,7 +82,11 @@ fn far_from_samples_returns_prior_with_zero_confidence() {
             .iter()
             .fold(0.0f64, |a, v| a.max(v.abs()));
         assert!(dev <= 1e-9, "departure from θ_d {dev:e}");
-        assert!(gpr.confidence(var) < 1e-12, "confidence {}", gpr.confidence(var));
+        assert!(
+            gpr.confidence(var) < 1e-12,
+            "confidence {}",
+            gpr.confidence(var)
+        );
         assert!((var - h.sigma_f * h.sigma_f).abs() <= 1e-12);
     }
 }
@@ -155,7 +159,10 @@ fn repeated_context_without_noise_is_rejected_and_model_unchanged() {
     let mut gpr = Gpr::from_samples(p, h, &[a]).expect("build");
     let before = gpr.alpha_column(0).to_vec();
     let err = gpr.add(&a).expect_err("duplicate must be rejected");
-    assert!(matches!(err, AdaptError::NotPositiveDefinite { .. }), "{err}");
+    assert!(
+        matches!(err, AdaptError::NotPositiveDefinite { .. }),
+        "{err}"
+    );
     assert_eq!(gpr.len(), 1);
     assert_eq!(gpr.alpha_column(0), &before[..]);
     // With noise the same duplicate is fine.

@@ -94,7 +94,14 @@ pub fn shape_residual(prior: &HandShape, out: &HandShape) -> Vec<f64> {
 }
 
 /// A random set: m contexts uniform in a cube of side `side`, residuals of size ~`amp`.
-pub fn random_set(rng: &mut SplitMix, n: usize, m: usize, side: f64, amp: f64, hyper: Hyper) -> SampleSet {
+pub fn random_set(
+    rng: &mut SplitMix,
+    n: usize,
+    m: usize,
+    side: f64,
+    amp: f64,
+    hyper: Hyper,
+) -> SampleSet {
     let p = prior(n);
     let mut set = SampleSet::new("test-object", "test-hand", p, hyper);
     for _ in 0..m {

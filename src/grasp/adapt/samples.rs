@@ -152,8 +152,17 @@ impl SampleSet {
             "the file is not valid JSON; restore it from a backup or re-record the samples";
         // Header first, so a file from another program or a newer version gets a message
         // about that rather than about some field it happens to lack.
-        let value: serde_json::Value = serde_json::from_str(text)
-            .map_err(|e| file_err(path, format!("malformed JSON: {e}"), FIX_JSON))?;
+        let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+            let msg = e.to_string();
+            let fix = if text.contains("NaN") || text.contains("Infinity") {
+                "JSON has no NaN or Infinity: replace that value with a finite number or delete the sample"
+            } else if msg.contains("number out of range") {
+                "every number must be a finite double: correct that value or delete the sample"
+            } else {
+                FIX_JSON
+            };
+            file_err(path, format!("malformed JSON: {msg}"), fix)
+        })?;
         let Some(obj) = value.as_object() else {
             return Err(file_err(
                 path,
