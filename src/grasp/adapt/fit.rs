@@ -245,18 +245,18 @@ pub fn fit_hyperparameters(set: &SampleSet) -> Result<Hyper, AdaptError> {
     let mut last_err = String::new();
     for start in &starts {
         // The start itself is a candidate: a failed or worse run never loses ground.
-        if let Ok((c, _)) = problem.eval(&to_log(start), false) {
-            if best.is_none_or(|(b, _)| c < b) {
-                best = Some((c, *start));
-            }
+        if let Ok((c, _)) = problem.eval(&to_log(start), false)
+            && best.is_none_or(|(b, _)| c < b)
+        {
+            best = Some((c, *start));
         }
         match run_lbfgs(&problem, to_log(start)) {
             Ok(param) => {
                 let h = from_log(&param).clamped();
-                if let Ok((c, _)) = problem.eval(&to_log(&h), false) {
-                    if best.is_none_or(|(b, _)| c < b) {
-                        best = Some((c, h));
-                    }
+                if let Ok((c, _)) = problem.eval(&to_log(&h), false)
+                    && best.is_none_or(|(b, _)| c < b)
+                {
+                    best = Some((c, h));
                 }
             }
             Err(e) => last_err = e,

@@ -209,7 +209,8 @@ impl Gpr {
         let ltl = dot(&self.v[..m], &self.v[..m]);
         let s = kappa - ltl;
         let tol = kappa * f64::EPSILON * (m as f64 + 1.0) * 4.0;
-        if !(s > tol) || !s.is_finite() {
+        // Also catches NaN: a NaN Schur complement compares false.
+        if !s.is_finite() || s <= tol {
             return Err(AdaptError::NotPositiveDefinite {
                 x: c.x,
                 y: c.y,
@@ -482,8 +483,8 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[inline(always)]
 fn fast_exp(x: f64) -> f64 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     // 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
     const SHIFT: f64 = 6_755_399_441_055_744.0;
     let xc = x.max(-700.0);

@@ -112,7 +112,8 @@ pub fn sample_from_compliant(
         }
         let p = grasper.inverse_transform_point(*tip);
         let rho = p.x.hypot(p.y);
-        if !(rho > MIN_RADIUS) {
+        // `rho` is finite here (finite pose and tip), so this also covers rho == 0.
+        if rho <= MIN_RADIUS {
             return Err(AdaptError::TipOnAxis { finger: i, rho });
         }
         let phi_ref = prior.fingers[i].phi;
