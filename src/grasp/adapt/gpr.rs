@@ -316,8 +316,13 @@ impl Gpr {
         &self.alpha[j * self.cap..j * self.cap + self.m]
     }
 
-    /// Context of sample `i` (i < len()).
-    pub fn context(&self, i: usize) -> DVec3 {
+    /// Context of sample `i`; `None` past the last sample.
+    pub fn sample_context(&self, i: usize) -> Option<DVec3> {
+        (i < self.m).then(|| self.context(i))
+    }
+
+    /// Context of slot `i`; callers guarantee i < cap.
+    fn context(&self, i: usize) -> DVec3 {
         DVec3::new(self.cx[i], self.cy[i], self.cz[i])
     }
 
