@@ -356,6 +356,18 @@ impl MeshBvh {
         })
     }
 
+    /// Closest point on one (leaf-order) triangle, with its feature's pseudo-normal.
+    pub fn closest_point_on(&self, triangle: u32, p: DVec3) -> ClosestPoint {
+        let t = &self.tris[triangle as usize];
+        let (q, f) = closest_point_on_triangle(p, t.v[0], t.v[1], t.v[2]);
+        ClosestPoint {
+            point: q,
+            distance: (p - q).length(),
+            triangle,
+            normal: self.feature_normal(triangle, f),
+        }
+    }
+
     /// Signed distance to a closed mesh (negative inside), searched up to `max_distance`.
     pub fn signed_distance(&self, p: DVec3, max_distance: f64) -> Option<f64> {
         self.closest_point(p, max_distance, None)
@@ -437,7 +449,7 @@ impl MeshBvh {
         radius: f64,
     ) -> Option<SweepHit> {
         let len = displacement.length();
-        if !(len > 0.0) || !origin.is_finite() || !displacement.is_finite() {
+        if len.is_nan() || len <= 0.0 || !origin.is_finite() || !displacement.is_finite() {
             return None;
         }
         let inv_d = displacement.recip();
@@ -467,11 +479,10 @@ impl MeshBvh {
                 {
                     if let Some(th) =
                         sweep_sphere_triangle(origin, displacement, radius, &t.v, t.n, best_t)
+                        && (th < best_t || best_tri == u32::MAX)
                     {
-                        if th < best_t || best_tri == u32::MAX {
-                            best_t = th;
-                            best_tri = (first + k) as u32;
-                        }
+                        best_t = th;
+                        best_tri = (first + k) as u32;
                     }
                 }
             } else {

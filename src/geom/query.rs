@@ -78,11 +78,18 @@ pub fn sweep_sphere_triangle(
     let [a, b, c] = *tri;
     let (cp, _) = closest_point_on_triangle(o, a, b, c);
     let sep = o - cp;
-    if sep.length_squared() < r * r {
+    let dist2 = sep.length_squared();
+    if dist2 < r * r {
         return (d.dot(sep) < 0.0).then_some(0.0);
     }
     let nn = d.length_squared();
     if nn == 0.0 {
+        return None;
+    }
+    // The centre travels at most |d|·t_max: a triangle farther than that plus r is out of
+    // reach. This cheap test rejects most candidates a loose BVH box lets through.
+    let reach = r + nn.sqrt() * t_max;
+    if dist2 > reach * reach {
         return None;
     }
 

@@ -1,1 +1,304 @@
-//! (being written)
+//! One haptic update: eq 1–18 composed, allocation-free after construction.
+//!
+//! input u → grasper (eq 1–4) → θ from the GPR of the nearest object with samples (eq 14,
+//! 18) → reference tips h (eq 5–7) → soft-finger proxies h̃ (eq 8–9) → fingertip wrenches f
+//! (eq 10) and object loads −f → device forces f_u = Jᵀf (eq 11–12).
+//!
+//! The pipeline owns the proxies' view of the scene (mesh BVHs and object poses), not the
+//! physics: the caller steps its own simulation with [`PipelineOutput::loads`] and writes the
+//! resulting poses back with [`Pipeline::set_object_pose`] before the next update. That keeps
+//! `grasp` free of any physics engine, and lets the same update run against recorded object
+//! trajectories (retargeting, §6.1).
+
+use super::adapt::{self, Gpr, ShapingSample};
+use super::feedback::{self, GraspJacobian};
+use super::force::{ForceParams, ObjectLoad, SpringDamper};
+use super::grasper::{Degeneracy, FingertipInput, Grasper, GrasperParams, GrasperTracker};
+use super::proxy::{FingerProxy, ProxyContact, ProxyObject, ProxyParams};
+use super::shape::reference_tips;
+use super::{HandShape, MAX_FINGERS, Wrench};
+use crate::geom::MeshBvh;
+use crate::math::Pose;
+use glam::DVec3;
+use std::sync::Arc;
+
+/// Everything tunable about one update.
+#[derive(Clone, Copy, Debug)]
+pub struct PipelineConfig {
+    pub grasper: GrasperParams,
+    pub proxy: ProxyParams,
+    pub force: ForceParams,
+    /// θ_d: the hand's default shape, and the GPR's prior mean.
+    pub default_shape: HandShape,
+    /// Use the per-object GPR models (§5); off = always θ_d.
+    pub adaptation: bool,
+    /// Also compute the GPR variance each update (the UI's confidence tint). Costs O(m²).
+    pub confidence: bool,
+}
+
+impl PipelineConfig {
+    pub fn new(default_shape: HandShape) -> Self {
+        Self {
+            grasper: GrasperParams::default(),
+            proxy: ProxyParams::default(),
+            force: ForceParams::default(),
+            default_shape,
+            adaptation: true,
+            confidence: false,
+        }
+    }
+}
+
+/// What one update produced. Arrays are indexed by finger; entries past `n` are unused.
+#[derive(Clone, Copy, Debug)]
+pub struct PipelineOutput {
+    pub n: usize,
+    pub grasper: Grasper,
+    pub held: Option<Degeneracy>,
+    /// θ used this update (eq 18, or θ_d).
+    pub theta: HandShape,
+    /// Object whose samples shaped θ, if any.
+    pub adapted_object: Option<usize>,
+    /// GPR confidence in [0, 1] (1 − variance/σ_f²) when computed; 0 without a model.
+    pub confidence: f64,
+    /// Reference fingertips h_i (eq 7).
+    pub reference: [Pose; MAX_FINGERS],
+    /// Compliant fingertips h̃_i (eq 9).
+    pub compliant: [Pose; MAX_FINGERS],
+    pub contacts: [Option<ProxyContact>; MAX_FINGERS],
+    /// Fingertip wrenches f_i (eq 10).
+    pub wrenches: [Wrench; MAX_FINGERS],
+    /// −f_i on the touched objects, at the contact points.
+    pub loads: [Option<ObjectLoad>; MAX_FINGERS],
+    /// f_u = Jᵀf (eq 12): [thumb, index], world frame, unclamped (the device layer clamps).
+    pub device_forces: [DVec3; 2],
+}
+
+impl PipelineOutput {
+    fn empty(shape: HandShape) -> Self {
+        Self {
+            n: shape.n,
+            grasper: Grasper {
+                pose: Pose::IDENTITY,
+                aperture: 0.0,
+                pointing: DVec3::NEG_Z,
+            },
+            held: None,
+            theta: shape,
+            adapted_object: None,
+            confidence: 0.0,
+            reference: [Pose::IDENTITY; MAX_FINGERS],
+            compliant: [Pose::IDENTITY; MAX_FINGERS],
+            contacts: [None; MAX_FINGERS],
+            wrenches: [Wrench::default(); MAX_FINGERS],
+            loads: [None; MAX_FINGERS],
+            device_forces: [DVec3::ZERO; 2],
+        }
+    }
+
+    pub fn fingers_in_contact(&self) -> usize {
+        self.contacts[..self.n]
+            .iter()
+            .filter(|c| c.is_some())
+            .count()
+    }
+}
+
+/// The composed update. Construct, add objects (and optional GPR models), then call
+/// [`Pipeline::update`] once per haptic tick.
+pub struct Pipeline {
+    config: PipelineConfig,
+    tracker: GrasperTracker,
+    proxies: [FingerProxy; MAX_FINGERS],
+    forces: SpringDamper,
+    objects: Vec<ProxyObject>,
+    models: Vec<Option<Gpr>>,
+    jacobian: GraspJacobian,
+    out: PipelineOutput,
+}
+
+impl Pipeline {
+    pub fn new(config: PipelineConfig) -> Self {
+        Self {
+            tracker: GrasperTracker::new(config.grasper),
+            proxies: std::array::from_fn(|_| FingerProxy::new(config.proxy)),
+            forces: SpringDamper::new(config.force),
+            objects: Vec::new(),
+            models: Vec::new(),
+            jacobian: GraspJacobian::zero(config.default_shape.n),
+            out: PipelineOutput::empty(config.default_shape),
+            config,
+        }
+    }
+
+    pub fn config(&self) -> &PipelineConfig {
+        &self.config
+    }
+
+    /// Adds a touchable object; returns its index. Not for the real-time path (allocates).
+    pub fn add_object(&mut self, bvh: Arc<MeshBvh>, pose: Pose) -> usize {
+        self.objects.push(ProxyObject::new(bvh, pose));
+        self.models.push(None);
+        self.objects.len() - 1
+    }
+
+    pub fn objects(&self) -> &[ProxyObject] {
+        &self.objects
+    }
+
+    /// Writes back an object's pose after the physics step (the proxies touching it follow).
+    pub fn set_object_pose(&mut self, object: usize, pose: Pose) {
+        if let Some(o) = self.objects.get_mut(object)
+            && pose.is_finite()
+        {
+            o.set_pose(pose);
+        }
+    }
+
+    /// Installs (or replaces) an object's GPR model; returns the previous one so it can be
+    /// dropped off the real-time thread.
+    pub fn set_model(&mut self, object: usize, model: Option<Gpr>) -> Option<Gpr> {
+        match self.models.get_mut(object) {
+            Some(slot) => std::mem::replace(slot, model),
+            None => model,
+        }
+    }
+
+    pub fn model(&self, object: usize) -> Option<&Gpr> {
+        self.models.get(object).and_then(|m| m.as_ref())
+    }
+
+    pub fn set_adaptation(&mut self, on: bool) {
+        self.config.adaptation = on;
+    }
+
+    /// Replaces θ_d (the shaping controls). Must keep the finger count.
+    pub fn set_default_shape(&mut self, shape: HandShape) -> bool {
+        if shape.n != self.config.default_shape.n {
+            return false;
+        }
+        self.config.default_shape = shape;
+        true
+    }
+
+    pub fn output(&self) -> &PipelineOutput {
+        &self.out
+    }
+
+    /// Forgets contacts and force history (e.g. after a teleport or a device fault).
+    pub fn reset(&mut self) {
+        for p in &mut self.proxies {
+            p.reset();
+        }
+        self.forces.reset();
+    }
+
+    /// One haptic update with the two fingertip inputs and the tick length `dt` (s).
+    pub fn update(&mut self, input: &FingertipInput, dt: f64) -> &PipelineOutput {
+        let n = self.config.default_shape.n;
+        let update = self.tracker.update(input);
+        let grasper = update.grasper;
+        self.out.n = n;
+        self.out.grasper = grasper;
+        self.out.held = update.held;
+
+        // θ (eq 14, 18): the nearest object that has samples shapes the hand.
+        self.out.theta = self.config.default_shape;
+        self.out.adapted_object = None;
+        self.out.confidence = 0.0;
+        if self.config.adaptation {
+            let mut best: Option<(usize, f64)> = None;
+            for (k, (o, m)) in self.objects.iter().zip(&self.models).enumerate() {
+                if m.as_ref().is_some_and(|m| !m.is_empty()) {
+                    let local = o.pose.inverse_transform_point(grasper.pose.translation);
+                    let d = o.bvh.bounds_distance(local);
+                    if best.is_none_or(|(_, bd)| d < bd) {
+                        best = Some((k, d));
+                    }
+                }
+            }
+            if let Some((k, _)) = best
+                && let Some(model) = self.models[k].as_mut()
+            {
+                let c = adapt::context_of(&self.objects[k].pose, &grasper.pose);
+                if self.config.confidence {
+                    let var = model.predict_with_variance(c, &mut self.out.theta);
+                    self.out.confidence = model.confidence(var);
+                } else {
+                    model.predict(c, &mut self.out.theta);
+                }
+                self.out.adapted_object = Some(k);
+            }
+        }
+
+        // Reference tips (eq 5–7), proxies (eq 8–9), wrenches (eq 10).
+        reference_tips(&grasper, &self.out.theta, &mut self.out.reference[..n]);
+        for i in 0..n {
+            let reference = self.out.reference[i];
+            let compliant = self.proxies[i].update(&reference, &self.objects);
+            let contact = self.proxies[i].contact().copied();
+            let w = self
+                .forces
+                .wrench(i, &compliant, &reference, contact.is_some(), dt);
+            self.out.compliant[i] = compliant;
+            self.out.contacts[i] = contact;
+            self.out.wrenches[i] = w;
+            self.out.loads[i] = contact.map(|c| ObjectLoad {
+                object: c.object,
+                force: -w.force,
+                torque: -w.torque,
+                point: c.point,
+            });
+        }
+
+        // Device forces (eq 11–12).
+        self.jacobian = feedback::jacobian(input, &update, &self.out.theta);
+        let f_u = feedback::device_forces(&self.jacobian, &self.out.wrenches[..n]);
+        self.out.device_forces = if f_u.iter().all(|f| f.is_finite()) {
+            f_u
+        } else {
+            [DVec3::ZERO; 2]
+        };
+        &self.out
+    }
+
+    /// A shaping sample (eq 14–15) from the current compliant pose, for the object the hand
+    /// touches most (or `object` if given). Off the real-time path: the caller adds it to a
+    /// sample set and hands a rebuilt model back with [`Pipeline::set_model`].
+    pub fn shaping_sample(
+        &self,
+        object: Option<usize>,
+    ) -> Result<(usize, ShapingSample), SampleError> {
+        let n = self.out.n;
+        let contacts = &self.out.contacts[..n];
+        let touched = object.or_else(|| {
+            contacts
+                .iter()
+                .flatten()
+                .map(|c| c.object)
+                .max_by_key(|&k| contacts.iter().flatten().filter(|c| c.object == k).count())
+        });
+        let Some(k) = touched.filter(|&k| k < self.objects.len()) else {
+            return Err(SampleError::NoContact);
+        };
+        let tips: [DVec3; MAX_FINGERS] = std::array::from_fn(|i| self.out.compliant[i].translation);
+        let sample = adapt::take_sample(
+            &self.objects[k].pose,
+            &self.out.grasper.pose,
+            &tips[..n],
+            &self.config.default_shape,
+        )?;
+        Ok((k, sample))
+    }
+}
+
+/// Why no shaping sample could be taken.
+#[derive(Debug, thiserror::Error)]
+pub enum SampleError {
+    #[error(
+        "no fingertip touches an object; close the hand on the object before adding a shaping sample"
+    )]
+    NoContact,
+    #[error(transparent)]
+    Adapt(#[from] adapt::AdaptError),
+}

@@ -240,20 +240,28 @@ impl FingerProxy {
         }
 
         // Stay on the surface while the reference is still pressing into it: sliding along a
-        // tangent plane over a convex region would otherwise lift the pad off.
-        if let Some(c) = self.nearest_contact(p, objects, r + (target - p).length().max(1e-4)) {
+        // tangent plane over a convex region would otherwise lift the pad off. Moving straight
+        // toward the closest point c by the gap keeps every other point at least as far as c,
+        // so c stays the closest point and the query's answer stays valid for `finish`.
+        let mut nearest = self.nearest_contact(p, objects, r + (target - p).length().max(1e-4));
+        if let Some(c) = nearest.as_mut() {
             let gap = c.distance - r - self.params.skin;
-            let n = c.normal;
-            if gap > 0.0 && (p - h).dot(n) > 0.0 {
-                let step = -n * gap;
+            if gap > 0.0 && (p - h).dot(c.normal) > 0.0 {
+                let step = -c.normal * gap;
                 match self.sweep_all(p, step, objects) {
-                    Some(hit) => p += step * hit.t + n * self.params.skin,
-                    None => p += step,
+                    Some(hit) => {
+                        p += step * hit.t + c.normal * self.params.skin;
+                        nearest = self.nearest_contact(p, objects, r + self.params.contact_margin);
+                    }
+                    None => {
+                        p += step;
+                        c.distance -= gap;
+                    }
                 }
             }
         }
 
-        self.finish(p, h, reference.rotation, slid, objects)
+        self.finish(p, h, reference.rotation, slid, nearest, objects)
     }
 
     /// Where the proxy starts this tick: carried by the object it touches, or pushed by an
@@ -285,17 +293,32 @@ impl FingerProxy {
     }
 
     /// Places a fresh proxy at `h`, or just outside the surface if `h` is inside or too close.
+    /// Iterated, because in a concave region pushing clear of one part of the surface can
+    /// bring the sphere within reach of another.
     fn push_out(&mut self, h: DVec3, objects: &[ProxyObject]) -> DVec3 {
         let r = self.params.radius;
+        let clear = r + self.params.skin;
         let mut p = h;
-        for o in objects {
-            let local = o.pose.inverse_transform_point(p);
-            if let Some(c) = o.bvh.closest_point(local, f64::INFINITY, None) {
+        for _ in 0..16 {
+            let mut moved = false;
+            for o in objects {
+                let local = o.pose.inverse_transform_point(p);
+                let Some(c) = o.bvh.closest_point(local, f64::INFINITY, None) else {
+                    continue;
+                };
                 let sd = c.signed_distance(local);
                 if sd < r {
-                    let out = c.point + c.normal * (r + self.params.skin);
+                    let out = if sd > 0.0 {
+                        c.point + (local - c.point) / c.distance * clear
+                    } else {
+                        c.point + c.normal * clear
+                    };
                     p = o.pose.transform_point(out);
+                    moved = true;
                 }
+            }
+            if !moved {
+                break;
             }
         }
         p
@@ -342,15 +365,14 @@ impl FingerProxy {
         best
     }
 
-    /// World-frame contact normal at a swept hit: from the touched point to the centre.
+    /// World-frame contact normal at a swept hit: from the touched point to the centre. At the
+    /// first moment of contact the hit triangle is the closest one (all others are still at
+    /// least a radius away), so no search is needed.
     fn hit_normal(&self, p: DVec3, hit: &Hit, objects: &[ProxyObject]) -> DVec3 {
         let o = &objects[hit.object];
         let local = o.pose.inverse_transform_point(p);
-        let n = o
-            .bvh
-            .closest_point(local, self.params.radius * 2.0, Some(hit.triangle))
-            .map(|c| (local - c.point).try_normalize().unwrap_or(c.normal))
-            .unwrap_or(DVec3::Y);
+        let c = o.bvh.closest_point_on(hit.triangle, local);
+        let n = (local - c.point).try_normalize().unwrap_or(c.normal);
         o.pose.transform_vector(n)
     }
 
@@ -395,6 +417,7 @@ impl FingerProxy {
         h: DVec3,
         reference_rot: DQuat,
         slid: bool,
+        nearest: Option<NearestContact>,
         objects: &[ProxyObject],
     ) -> Pose {
         let r = self.params.radius;
@@ -402,9 +425,9 @@ impl FingerProxy {
             Anchor::World => self.local_rot,
             Anchor::Object(k) => objects[k].pose.rotation * self.local_rot,
         };
-        let touching = self
-            .nearest_contact(p, objects, r + self.params.contact_margin)
-            .filter(|c| (p - h).dot(c.normal) > 0.0);
+        let touching = nearest.filter(|c| {
+            c.distance <= r + self.params.contact_margin && (p - h).dot(c.normal) > 0.0
+        });
         self.last_world = p;
         match touching {
             None => {

@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Installs the Debian/Ubuntu packages graspxr needs to build and test, idempotently.
+# As root it runs apt-get; otherwise it prints the exact sudo line and stops.
+# Sourced by scripts/run.sh and scripts/test.sh; later features add packages to the lists.
+set -euo pipefail
+
+# Build: a C toolchain for -sys crates and pkg-config.
+GRASPXR_BUILD_PACKAGES=(gcc pkg-config)
+# Tests and runtime: nothing beyond the build yet.
+GRASPXR_TEST_PACKAGES=()
+
+graspxr_missing_packages() {
+    local missing=()
+    for p in "$@"; do
+        dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+    done
+    echo "${missing[@]:-}"
+}
+
+graspxr_install_packages() {
+    command -v dpkg-query >/dev/null 2>&1 || { echo "graspxr: not a Debian/Ubuntu system; install the equivalents of: $*" >&2; return 0; }
+    local missing
+    missing=$(graspxr_missing_packages "$@")
+    [ -z "$missing" ] && return 0
+    if [ "$(id -u)" -eq 0 ]; then
+        echo "graspxr: installing $missing"
+        DEBIAN_FRONTEND=noninteractive apt-get update -qq
+        # shellcheck disable=SC2086
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing
+    else
+        echo "graspxr: missing system packages. Run:" >&2
+        echo "  sudo apt-get install -y $missing" >&2
+        exit 1
+    fi
+}
+
+graspxr_ensure_rust() {
+    command -v cargo >/dev/null 2>&1 || { echo "graspxr: cargo not found; install Rust with rustup (https://rustup.rs)" >&2; exit 1; }
+    if command -v rustup >/dev/null 2>&1; then
+        rustup component list --installed 2>/dev/null | grep -q '^clippy' || rustup component add clippy rustfmt >/dev/null 2>&1 || true
+    fi
+}

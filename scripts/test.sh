@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# The test job: installs what the tests need, builds and runs every test.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+. scripts/deps.sh
+graspxr_ensure_rust
+graspxr_install_packages "${GRASPXR_BUILD_PACKAGES[@]}" "${GRASPXR_TEST_PACKAGES[@]}"
+cargo test --locked "$@"
