@@ -129,6 +129,9 @@ pub struct SweepHit {
 pub struct MeshBvh {
     nodes: Vec<Node>,
     tris: Vec<Tri>,
+    /// Bounding sphere (centre, radius) per triangle, leaf order: a 3-flop rejection that
+    /// skips most exact tests inside leaves whose boxes a query could not prune.
+    spheres: Vec<[f64; 4]>,
     normals: Vec<TriNormals>,
     /// Leaf-order triangle → triangle index in `mesh`.
     original: Vec<u32>,
@@ -211,9 +214,18 @@ impl MeshBvh {
             })
             .collect();
         let normals = pseudo_normals(&mesh, &original);
+        let spheres = tris
+            .iter()
+            .map(|t| {
+                let c = (t.v[0] + t.v[1] + t.v[2]) / 3.0;
+                let r = t.v.iter().map(|v| (*v - c).length()).fold(0.0, f64::max);
+                [c.x, c.y, c.z, r * (1.0 + 1e-12)]
+            })
+            .collect();
         let mut out = Self {
             nodes,
             tris,
+            spheres,
             normals,
             original,
             mesh,
@@ -306,6 +318,7 @@ impl MeshBvh {
                 best = Some((h, q, f));
             }
         }
+        let mut best_d = best2.sqrt();
         let mut stack = [(0u32, 0.0f64); MAX_DEPTH];
         let mut sp = 1usize;
         stack[0] = (0, self.nodes[0].dist2(p));
@@ -318,14 +331,20 @@ impl MeshBvh {
             let node = &self.nodes[ni as usize];
             if node.count > 0 {
                 let first = node.first as usize;
-                for (k, t) in self.tris[first..first + node.count as usize]
+                let end = first + node.count as usize;
+                for (k, (t, sph)) in self.tris[first..end]
                     .iter()
+                    .zip(&self.spheres[first..end])
                     .enumerate()
                 {
+                    if sphere_beyond(sph, p, best_d) {
+                        continue;
+                    }
                     let (q, f) = closest_point_on_triangle(p, t.v[0], t.v[1], t.v[2]);
                     let d2 = (p - q).length_squared();
                     if d2 < best2 || (d2 == best2 && best.is_none()) {
                         best2 = d2;
+                        best_d = d2.sqrt();
                         best = Some(((first + k) as u32, q, f));
                     }
                 }
@@ -473,10 +492,15 @@ impl MeshBvh {
             }
             if node.count > 0 {
                 let first = node.first as usize;
-                for (k, t) in self.tris[first..first + node.count as usize]
+                let end = first + node.count as usize;
+                for (k, (t, sph)) in self.tris[first..end]
                     .iter()
+                    .zip(&self.spheres[first..end])
                     .enumerate()
                 {
+                    if sphere_beyond(sph, mid, reach) {
+                        continue;
+                    }
                     if let Some(th) =
                         sweep_sphere_triangle(origin, displacement, radius, &t.v, t.n, best_t)
                         && (th < best_t || best_tri == u32::MAX)
@@ -496,6 +520,14 @@ impl MeshBvh {
             triangle: best_tri,
         })
     }
+}
+
+/// Whether the triangle inside bounding sphere `s` is certainly farther than `d` from `p`.
+#[inline(always)]
+fn sphere_beyond(s: &[f64; 4], p: DVec3, d: f64) -> bool {
+    let (dx, dy, dz) = (p.x - s[0], p.y - s[1], p.z - s[2]);
+    let lim = d + s[3];
+    dx * dx + dy * dy + dz * dz > lim * lim
 }
 
 fn round_down(v: DVec3) -> [f32; 3] {

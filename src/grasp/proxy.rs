@@ -119,6 +119,9 @@ pub struct FingerProxy {
     sliding: bool,
     twisting: bool,
     contact: Option<ProxyContact>,
+    /// Distance from the centre to the nearest mesh at the end of the last update (or a
+    /// lower bound on it), in the anchor's frame.
+    clearance: f64,
     initialised: bool,
 }
 
@@ -141,6 +144,7 @@ impl FingerProxy {
             sliding: false,
             twisting: false,
             contact: None,
+            clearance: 0.0,
             initialised: false,
         }
     }
@@ -206,10 +210,99 @@ impl FingerProxy {
             slid = s;
         }
 
-        // Collide and slide toward the target; a fresh impact applies the cone again.
+        // Small motions (well within the clearance measured at the end of the last tick) move
+        // and resolve any overlap by projection; everything else sweeps.
+        let disp = target - p;
+        let bound = r + disp.length().max(1e-4);
+        let clearance = if self.clearance_valid(objects) {
+            self.clearance
+        } else {
+            0.0
+        };
+        let mut nearest = None;
+        let projected = if disp.length() < 0.5 * clearance {
+            self.project_move(p, disp, bound, objects)
+        } else {
+            None
+        };
+        match projected {
+            Some((q, near)) => {
+                p = q;
+                nearest = near;
+            }
+            None => {
+                p = self.collide_and_slide(p, disp, h, &mut slid, objects);
+                nearest = nearest.or(self.nearest_contact(p, objects, bound));
+            }
+        }
+
+        // Stay on the surface while the reference is still pressing into it: sliding along a
+        // tangent plane over a convex region would otherwise lift the pad off. Moving straight
+        // toward the closest point c by the gap keeps every other point at least as far as c
+        // was, so nothing is penetrated, c stays the closest point, and the query's answer
+        // stays valid for `finish`.
+        if let Some(c) = nearest.as_mut() {
+            let gap = c.distance - r - self.params.skin;
+            if gap > 0.0 && (p - h).dot(c.normal) > 0.0 {
+                p -= c.normal * gap;
+                c.distance -= gap;
+            }
+        }
+        self.clearance = nearest.as_ref().map_or(bound, |c| c.distance);
+
+        self.finish(p, h, reference.rotation, slid, nearest, objects)
+    }
+
+    /// The clearance kept from the last tick still bounds the distance to every mesh if no
+    /// object moved relative to the proxy's frame (the touched object carries the proxy).
+    fn clearance_valid(&self, objects: &[ProxyObject]) -> bool {
+        objects.iter().enumerate().all(|(k, o)| {
+            o.pose == o.prev_pose || matches!(self.anchor, Anchor::Object(a) if a == k)
+        })
+    }
+
+    /// Moves by `disp` and pushes the sphere out of any overlap along the closest-point
+    /// direction. Valid because |disp| is under half the start clearance: the distance
+    /// function is 1-Lipschitz, so the centre stays outside every mesh and the direction from
+    /// the closest point is outward. Returns `None` (use the sweep) if a push would be long
+    /// enough to void that argument or the pushes do not settle.
+    fn project_move(
+        &mut self,
+        p: DVec3,
+        disp: DVec3,
+        bound: f64,
+        objects: &[ProxyObject],
+    ) -> Option<(DVec3, Option<NearestContact>)> {
+        let r = self.params.radius;
+        let clear = r + self.params.skin;
+        let mut q = p + disp;
+        for _ in 0..self.params.max_iterations {
+            match self.nearest_contact(q, objects, bound) {
+                None => return Some((q, None)),
+                Some(c) if c.distance >= r => return Some((q, Some(c))),
+                Some(c) => {
+                    let push = clear - c.distance;
+                    if push >= 0.5 * c.distance {
+                        return None;
+                    }
+                    q += c.normal * push;
+                }
+            }
+        }
+        None
+    }
+
+    /// Swept collide-and-slide toward `p + disp`; a fresh impact applies the cone again.
+    fn collide_and_slide(
+        &mut self,
+        mut p: DVec3,
+        mut disp: DVec3,
+        h: DVec3,
+        slid: &mut bool,
+        objects: &[ProxyObject],
+    ) -> DVec3 {
         let mut planes = [DVec3::ZERO; 3];
         let mut nplanes = 0usize;
-        let mut disp = target - p;
         for _ in 0..self.params.max_iterations {
             if disp.length_squared() < 1e-30 {
                 break;
@@ -224,9 +317,9 @@ impl FingerProxy {
             // A first impact from free flight applies the cone against this new surface; later
             // hits (creases, corners) only constrain what is left of the motion.
             let fresh = self.contact.is_none() && nplanes == 0;
-            let mut rest = if fresh {
+            let rest = if fresh {
                 let (t, s) = self.friction_target(p, h, n, false);
-                slid |= s;
+                *slid |= s;
                 t - p
             } else {
                 disp * (1.0 - hit.t)
@@ -235,33 +328,9 @@ impl FingerProxy {
                 planes[nplanes] = n;
                 nplanes += 1;
             }
-            rest = constrain(rest, &planes[..nplanes]);
-            disp = rest;
+            disp = constrain(rest, &planes[..nplanes]);
         }
-
-        // Stay on the surface while the reference is still pressing into it: sliding along a
-        // tangent plane over a convex region would otherwise lift the pad off. Moving straight
-        // toward the closest point c by the gap keeps every other point at least as far as c,
-        // so c stays the closest point and the query's answer stays valid for `finish`.
-        let mut nearest = self.nearest_contact(p, objects, r + (target - p).length().max(1e-4));
-        if let Some(c) = nearest.as_mut() {
-            let gap = c.distance - r - self.params.skin;
-            if gap > 0.0 && (p - h).dot(c.normal) > 0.0 {
-                let step = -c.normal * gap;
-                match self.sweep_all(p, step, objects) {
-                    Some(hit) => {
-                        p += step * hit.t + c.normal * self.params.skin;
-                        nearest = self.nearest_contact(p, objects, r + self.params.contact_margin);
-                    }
-                    None => {
-                        p += step;
-                        c.distance -= gap;
-                    }
-                }
-            }
-        }
-
-        self.finish(p, h, reference.rotation, slid, nearest, objects)
+        p
     }
 
     /// Where the proxy starts this tick: carried by the object it touches, or pushed by an
