@@ -18,7 +18,6 @@ use super::mesh::{MeshError, TriMesh};
 use super::query::{Feature, closest_point_on_triangle, sweep_sphere_triangle};
 use glam::{DVec3, Vec3A};
 use obvhs::{BvhBuildParams, bvh2::builder::build_bvh2_from_tris, triangle::Triangle};
-use std::collections::HashMap;
 use std::time::Duration;
 
 /// Deepest tree the fixed traversal stacks accept (PLOC trees are ~2·log2(n) deep).
@@ -547,14 +546,17 @@ fn round_up(v: DVec3) -> [f32; 3] {
 /// Angle-weighted vertex normals and edge normals (sum of the two face normals), in leaf
 /// order. On a closed manifold mesh these make `sign((p − q)·n)` an exact inside test.
 fn pseudo_normals(mesh: &TriMesh, original: &[u32]) -> Vec<TriNormals> {
-    let face_n: Vec<DVec3> = (0..mesh.triangles.len())
+    let nt = mesh.triangles.len();
+    let face_n: Vec<DVec3> = (0..nt)
         .map(|t| {
             let [a, b, c] = mesh.triangle(t);
             (b - a).cross(c - a).normalize()
         })
         .collect();
     let mut vertex_n = vec![DVec3::ZERO; mesh.vertices.len()];
-    let mut edge_n: HashMap<(u32, u32), DVec3> = HashMap::with_capacity(mesh.triangles.len() * 2);
+    // Edges as (undirected key, slot = 3·triangle + k), sorted so each edge's uses are adjacent
+    // (a sort is several times faster than hashing at a million triangles).
+    let mut edges: Vec<(u64, u32)> = Vec::with_capacity(3 * nt);
     for (t, tri) in mesh.triangles.iter().enumerate() {
         let p = mesh.triangle(t);
         for k in 0..3 {
@@ -563,24 +565,39 @@ fn pseudo_normals(mesh: &TriMesh, original: &[u32]) -> Vec<TriNormals> {
             let angle = e1.dot(e2).clamp(-1.0, 1.0).acos();
             vertex_n[tri[k] as usize] += face_n[t] * angle;
             let (a, b) = (tri[k], tri[(k + 1) % 3]);
-            *edge_n.entry((a.min(b), a.max(b))).or_insert(DVec3::ZERO) += face_n[t];
+            edges.push((edge_key(a, b), (3 * t + k) as u32));
+        }
+    }
+    edges.sort_unstable_by_key(|e| e.0);
+    let mut edge_n = vec![DVec3::ZERO; 3 * nt];
+    for group in edges.chunk_by(|x, y| x.0 == y.0) {
+        let sum: DVec3 = group
+            .iter()
+            .map(|&(_, slot)| face_n[slot as usize / 3])
+            .sum();
+        for &(_, slot) in group {
+            edge_n[slot as usize] = sum;
         }
     }
     original
         .iter()
         .map(|&t| {
-            let tri = mesh.triangles[t as usize];
-            let fallback = face_n[t as usize];
+            let t = t as usize;
+            let tri = mesh.triangles[t];
+            let fallback = face_n[t];
             let norm = |v: DVec3| v.try_normalize().unwrap_or(fallback);
             TriNormals {
-                edge: [0, 1, 2].map(|k| {
-                    let (a, b) = (tri[k], tri[(k + 1) % 3]);
-                    norm(edge_n[&(a.min(b), a.max(b))])
-                }),
+                edge: [0, 1, 2].map(|k| norm(edge_n[3 * t + k])),
                 vertex: [0, 1, 2].map(|k| norm(vertex_n[tri[k] as usize])),
             }
         })
         .collect()
+}
+
+/// Undirected edge key: the two vertex indices, smaller first.
+#[inline]
+pub(crate) fn edge_key(a: u32, b: u32) -> u64 {
+    ((a.min(b) as u64) << 32) | a.max(b) as u64
 }
 
 #[cfg(test)]

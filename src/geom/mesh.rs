@@ -6,7 +6,6 @@
 //! inside/outside decisions are only exact on closed meshes.
 
 use glam::DVec3;
-use std::collections::HashMap;
 
 /// Why a mesh was refused. Every message names the mesh's source (file name or generator).
 #[derive(Debug, thiserror::Error)]
@@ -193,15 +192,19 @@ impl TriMesh {
 
 /// Counts boundary (used once) and non-manifold (used > 2 times) undirected edges.
 fn edge_stats(triangles: &[[u32; 3]]) -> (usize, usize) {
-    let mut uses: HashMap<(u32, u32), u32> = HashMap::with_capacity(triangles.len() * 2);
-    for tri in triangles {
-        for k in 0..3 {
-            let (a, b) = (tri[k], tri[(k + 1) % 3]);
-            *uses.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+    let mut keys: Vec<u64> = triangles
+        .iter()
+        .flat_map(|t| [0, 1, 2].map(|k| super::bvh::edge_key(t[k], t[(k + 1) % 3])))
+        .collect();
+    keys.sort_unstable();
+    let (mut boundary, mut nonmanifold) = (0, 0);
+    for run in keys.chunk_by(|a, b| a == b) {
+        match run.len() {
+            1 => boundary += 1,
+            2 => {}
+            _ => nonmanifold += 1,
         }
     }
-    let boundary = uses.values().filter(|&&n| n == 1).count();
-    let nonmanifold = uses.values().filter(|&&n| n > 2).count();
     (boundary, nonmanifold)
 }
 
