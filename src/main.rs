@@ -29,6 +29,9 @@ struct BenchArgs {
     /// Run only the proxy case on this mesh (.obj, .gltf, .glb), scaled to fit 8 cm.
     #[arg(long, value_name = "FILE")]
     mesh: Option<PathBuf>,
+    /// With --mesh: drop degenerate (zero-area) triangles instead of refusing the file.
+    #[arg(long)]
+    drop_degenerate: bool,
     /// Seconds of simulated haptic updates per proxy case (1 kHz).
     #[arg(long, default_value_t = 20.0)]
     seconds: f64,
@@ -62,7 +65,7 @@ fn bench(args: BenchArgs) -> Result<()> {
         anyhow::bail!("--seconds must be a positive number of seconds, got {seconds}");
     }
     let report = if let Some(path) = &args.mesh {
-        let mut mesh = graspxr::geom::load::load_mesh(path)
+        let (mut mesh, _) = graspxr::geom::load::load_mesh_with(path, args.drop_degenerate)
             .with_context(|| format!("cannot benchmark {}", path.display()))?;
         mesh.fit_to_size(0.08);
         let name = path.display().to_string();

@@ -14,7 +14,7 @@
 //! (warm start) makes the first bound tight, which is what keeps a proxy update at a few µs
 //! on million-triangle meshes.
 
-use super::mesh::{MeshError, TriMesh};
+use super::mesh::{MeshError, TriMesh, UnionFind};
 use super::query::{Feature, closest_point_on_triangle, sweep_sphere_triangle};
 use glam::{DVec3, Vec3A};
 use obvhs::{BvhBuildParams, bvh2::builder::build_bvh2_from_tris, triangle::Triangle};
@@ -545,6 +545,11 @@ fn round_up(v: DVec3) -> [f32; 3] {
 
 /// Angle-weighted vertex normals and edge normals (sum of the two face normals), in leaf
 /// order. On a closed manifold mesh these make `sign((p − q)·n)` an exact inside test.
+///
+/// Vertex normals are accumulated per *fan* (the triangles around a vertex connected through
+/// shared edges), not per vertex index: real assets often weld two closed shells at a point
+/// (a pawn's base ring and body), and summing both shells' normals there would make the
+/// sign test misreport points outside as inside.
 fn pseudo_normals(mesh: &TriMesh, original: &[u32]) -> Vec<TriNormals> {
     let nt = mesh.triangles.len();
     let face_n: Vec<DVec3> = (0..nt)
@@ -553,9 +558,8 @@ fn pseudo_normals(mesh: &TriMesh, original: &[u32]) -> Vec<TriNormals> {
             (b - a).cross(c - a).normalize()
         })
         .collect();
-    let mut vertex_n = vec![DVec3::ZERO; mesh.vertices.len()];
-    // Edges as (undirected key, slot = 3·triangle + k), sorted so each edge's uses are adjacent
-    // (a sort is several times faster than hashing at a million triangles).
+    // Corner slots 3·t + k; edge slot 3·t + k is the edge from corner k to corner k+1.
+    let mut corner_n = vec![DVec3::ZERO; 3 * nt];
     let mut edges: Vec<(u64, u32)> = Vec::with_capacity(3 * nt);
     for (t, tri) in mesh.triangles.iter().enumerate() {
         let p = mesh.triangle(t);
@@ -563,32 +567,50 @@ fn pseudo_normals(mesh: &TriMesh, original: &[u32]) -> Vec<TriNormals> {
             let e1 = (p[(k + 1) % 3] - p[k]).normalize();
             let e2 = (p[(k + 2) % 3] - p[k]).normalize();
             let angle = e1.dot(e2).clamp(-1.0, 1.0).acos();
-            vertex_n[tri[k] as usize] += face_n[t] * angle;
-            let (a, b) = (tri[k], tri[(k + 1) % 3]);
-            edges.push((edge_key(a, b), (3 * t + k) as u32));
+            corner_n[3 * t + k] = face_n[t] * angle;
+            edges.push((edge_key(tri[k], tri[(k + 1) % 3]), (3 * t + k) as u32));
         }
     }
+    // Sorting groups each edge's uses (several times faster than hashing at 1M triangles).
     edges.sort_unstable_by_key(|e| e.0);
     let mut edge_n = vec![DVec3::ZERO; 3 * nt];
+    let mut fans = UnionFind::new(3 * nt);
     for group in edges.chunk_by(|x, y| x.0 == y.0) {
         let sum: DVec3 = group
             .iter()
             .map(|&(_, slot)| face_n[slot as usize / 3])
             .sum();
+        let s0 = group[0].1 as usize;
+        let a = mesh.triangles[s0 / 3][s0 % 3];
+        let (a0, b0) = (s0, 3 * (s0 / 3) + (s0 % 3 + 1) % 3);
         for &(_, slot) in group {
-            edge_n[slot as usize] = sum;
+            let slot = slot as usize;
+            edge_n[slot] = sum;
+            // Edge slot 3t+k joins corners k and k+1 of t; match them to a and b.
+            let (c0, c1) = (slot, 3 * (slot / 3) + (slot % 3 + 1) % 3);
+            let (ca, cb) = if mesh.triangles[slot / 3][slot % 3] == a {
+                (c0, c1)
+            } else {
+                (c1, c0)
+            };
+            fans.union(a0, ca);
+            fans.union(b0, cb);
         }
+    }
+    let mut fan_n = vec![DVec3::ZERO; 3 * nt];
+    for (slot, n) in corner_n.iter().enumerate() {
+        let root = fans.find(slot);
+        fan_n[root] += *n;
     }
     original
         .iter()
         .map(|&t| {
             let t = t as usize;
-            let tri = mesh.triangles[t];
             let fallback = face_n[t];
             let norm = |v: DVec3| v.try_normalize().unwrap_or(fallback);
             TriNormals {
                 edge: [0, 1, 2].map(|k| norm(edge_n[3 * t + k])),
-                vertex: [0, 1, 2].map(|k| norm(vertex_n[tri[k] as usize])),
+                vertex: [0, 1, 2].map(|k| norm(fan_n[fans.find(3 * t + k)])),
             }
         })
         .collect()
@@ -624,6 +646,52 @@ mod tests {
             t.push([3 * i as u32, 3 * i as u32 + 1, 3 * i as u32 + 2]);
         }
         TriMesh::new(v, t, "soup").unwrap()
+    }
+
+    /// Two cubes welded at one corner vertex (a non-manifold vertex, as in assets whose
+    /// shells touch): points just outside near that vertex must still test as outside.
+    #[test]
+    fn welded_shells_keep_inside_outside_exact_at_the_shared_vertex() {
+        let cube = |o: DVec3| -> (Vec<DVec3>, Vec<[u32; 3]>) {
+            let v = (0..8)
+                .map(|i| {
+                    o + DVec3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64)
+                })
+                .collect();
+            let t = vec![
+                [0, 2, 3],
+                [0, 3, 1],
+                [4, 5, 7],
+                [4, 7, 6],
+                [0, 1, 5],
+                [0, 5, 4],
+                [2, 6, 7],
+                [2, 7, 3],
+                [0, 4, 6],
+                [0, 6, 2],
+                [1, 3, 7],
+                [1, 7, 5],
+            ];
+            (v, t)
+        };
+        let (mut v, mut t) = cube(DVec3::ZERO);
+        let (v2, t2) = cube(DVec3::ONE);
+        // Vertex 7 of the first cube (1,1,1) is vertex 0 of the second: weld it.
+        v.extend(v2[1..].iter().copied());
+        t.extend(
+            t2.iter()
+                .map(|tri| tri.map(|i| if i == 0 { 7 } else { i + 7 })),
+        );
+        let bvh = MeshBvh::build(TriMesh::new(v, t, "welded").unwrap()).unwrap();
+        for p in [
+            DVec3::new(1.05, 0.95, 1.0),
+            DVec3::new(1.1, 1.1, 0.9),
+            DVec3::new(0.9, 1.1, 1.1),
+        ] {
+            assert!(!bvh.contains(p), "{p:?} reported inside");
+        }
+        assert!(bvh.contains(DVec3::splat(0.95)));
+        assert!(bvh.contains(DVec3::splat(1.05)));
     }
 
     proptest! {

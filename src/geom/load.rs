@@ -20,6 +20,12 @@ use std::path::Path;
 /// the file uses (glTF is metres by specification); callers rescale with
 /// [`TriMesh::fit_to_size`] if needed.
 pub fn load_mesh(path: &Path) -> Result<TriMesh, MeshError> {
+    load_mesh_with(path, false).map(|(mesh, _)| mesh)
+}
+
+/// Like [`load_mesh`]; with `drop_degenerate`, zero-area triangles are removed (and counted)
+/// instead of refusing the file, for scanned assets with a few slivers.
+pub fn load_mesh_with(path: &Path, drop_degenerate: bool) -> Result<(TriMesh, usize), MeshError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -40,8 +46,18 @@ pub fn load_mesh(path: &Path) -> Result<TriMesh, MeshError> {
             "the file contains no triangles; export the object's mesh (not only points, lines or an empty scene)",
         ));
     }
-    let (vertices, triangles) = weld_exact(vertices, triangles);
-    TriMesh::new(vertices, triangles, path.display().to_string())
+    let (vertices, mut triangles) = weld_exact(vertices, triangles);
+    let dropped = if drop_degenerate {
+        super::mesh::remove_degenerate(&vertices, &mut triangles)
+    } else {
+        0
+    };
+    if dropped > 0 {
+        log::warn!("{}: dropped {dropped} degenerate triangles", path.display());
+    }
+    let mut mesh = TriMesh::new(vertices, triangles, path.display().to_string())?;
+    mesh.orient_components_outward();
+    Ok((mesh, dropped))
 }
 
 fn load_error(path: &Path, message: impl Into<String>) -> MeshError {

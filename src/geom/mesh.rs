@@ -100,14 +100,8 @@ impl TriMesh {
         let diag2 = (hi - lo).length_squared().max(f64::MIN_POSITIVE);
         let mut degenerate = 0usize;
         let mut first = usize::MAX;
-        for (t, &[a, b, c]) in triangles.iter().enumerate() {
-            let (a, b, c) = (
-                vertices[a as usize],
-                vertices[b as usize],
-                vertices[c as usize],
-            );
-            let area2 = (b - a).cross(c - a).length_squared();
-            if area2 <= (DEGENERATE_REL_AREA * diag2).powi(2) || a == b || b == c || a == c {
+        for (t, tri) in triangles.iter().enumerate() {
+            if is_degenerate(&vertices, tri, diag2) {
                 degenerate += 1;
                 first = first.min(t);
             }
@@ -177,6 +171,44 @@ impl TriMesh {
             .sum()
     }
 
+    /// Flips every connected component whose signed volume is negative (wound inside-out) and
+    /// returns how many were flipped. Only for closed meshes: there, an inverted shell would
+    /// make inside/outside (and the proxy's push-out) point the wrong way. Assets with one
+    /// shell of several exported inside-out are common (the shared chess pawn has one).
+    pub fn orient_components_outward(&mut self) -> usize {
+        if !self.is_closed() {
+            return 0;
+        }
+        let mut uf = UnionFind::new(self.vertices.len());
+        for t in &self.triangles {
+            uf.union(t[0] as usize, t[1] as usize);
+            uf.union(t[0] as usize, t[2] as usize);
+        }
+        let mut volume = vec![0.0f64; self.vertices.len()];
+        let roots: Vec<usize> = self
+            .triangles
+            .iter()
+            .map(|t| uf.find(t[0] as usize))
+            .collect();
+        for (t, &root) in self.triangles.iter().zip(&roots) {
+            let [a, b, c] = t.map(|i| self.vertices[i as usize]);
+            volume[root] += a.dot(b.cross(c)) / 6.0;
+        }
+        let flipped = volume.iter().filter(|&&v| v < 0.0).count();
+        for (t, &root) in self.triangles.iter_mut().zip(&roots) {
+            if volume[root] < 0.0 {
+                t.swap(1, 2);
+            }
+        }
+        if flipped > 0 {
+            log::warn!(
+                "{}: {flipped} inside-out shell(s) flipped to face outward",
+                self.source_name
+            );
+        }
+        flipped
+    }
+
     /// Uniformly scales and translates the mesh so its bounding box is centred on the origin
     /// and its largest extent is `size` metres (used by `graspxr bench --mesh`).
     pub fn fit_to_size(&mut self, size: f64) {
@@ -186,6 +218,58 @@ impl TriMesh {
         let k = size / extent;
         for v in &mut self.vertices {
             *v = (*v - centre) * k;
+        }
+    }
+}
+
+/// Zero-area (relative to the bounding diagonal) or repeated-vertex triangle.
+fn is_degenerate(vertices: &[DVec3], &[a, b, c]: &[u32; 3], diag2: f64) -> bool {
+    let (a, b, c) = (
+        vertices[a as usize],
+        vertices[b as usize],
+        vertices[c as usize],
+    );
+    let area2 = (b - a).cross(c - a).length_squared();
+    area2 <= (DEGENERATE_REL_AREA * diag2).powi(2) || a == b || b == c || a == c
+}
+
+/// Removes degenerate triangles (as [`TriMesh::new`] defines them) and returns how many went.
+/// For callers that choose to accept scanned assets with a few slivers (`--drop-degenerate`).
+pub fn remove_degenerate(vertices: &[DVec3], triangles: &mut Vec<[u32; 3]>) -> usize {
+    let (lo, hi) = vertices
+        .iter()
+        .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    let diag2 = (hi - lo).length_squared().max(f64::MIN_POSITIVE);
+    let before = triangles.len();
+    triangles.retain(|t| {
+        t.iter().all(|&i| (i as usize) < vertices.len()) && !is_degenerate(vertices, t, diag2)
+    });
+    before - triangles.len()
+}
+
+/// Minimal union-find (path halving) over dense indices.
+pub(crate) struct UnionFind(Vec<u32>);
+
+impl UnionFind {
+    pub(crate) fn new(n: usize) -> Self {
+        Self((0..n as u32).collect())
+    }
+
+    pub(crate) fn find(&mut self, mut x: usize) -> usize {
+        while self.0[x] as usize != x {
+            let up = self.0[self.0[x] as usize];
+            self.0[x] = up;
+            x = up as usize;
+        }
+        x
+    }
+
+    pub(crate) fn union(&mut self, a: usize, b: usize) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra != rb {
+            self.0[ra.max(rb)] = ra.min(rb) as u32;
         }
     }
 }
@@ -254,6 +338,28 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("empty.glb: mesh has no triangles"), "{e}");
+    }
+
+    #[test]
+    fn inside_out_shells_are_flipped_and_degenerates_can_be_dropped() {
+        // Two tetrahedra; the second is wound inward.
+        let (mut v, mut t) = tetra();
+        let off = DVec3::new(3.0, 0.0, 0.0);
+        v.extend(tetra().0.iter().map(|p| *p + off));
+        t.extend(
+            tetra()
+                .1
+                .iter()
+                .map(|tri| [tri[0] + 4, tri[2] + 4, tri[1] + 4]),
+        );
+        let mut m = TriMesh::new(v.clone(), t.clone(), "two").unwrap();
+        assert!((m.signed_volume() - 0.0).abs() < 1e-12);
+        assert_eq!(m.orient_components_outward(), 1);
+        assert!((m.signed_volume() - 2.0 / 6.0).abs() < 1e-12);
+
+        t.push([0, 0, 1]);
+        assert_eq!(remove_degenerate(&v, &mut t), 1);
+        assert!(TriMesh::new(v, t, "cleaned").is_ok());
     }
 
     #[test]

@@ -595,15 +595,22 @@ fn constrain(v: DVec3, planes: &[DVec3]) -> DVec3 {
 }
 
 /// Deepest penetration of a sphere of radius `r` at world position `p` into any object
-/// (0 when clear). For tests and benchmarks, not the real-time path.
+/// (0 when clear). On a closed mesh a centre inside counts its full depth; an open mesh has
+/// no inside, so there it is the overlap with the surface. For tests and benchmarks, not the
+/// real-time path.
 pub fn penetration_depth(p: DVec3, r: f64, objects: &[ProxyObject]) -> f64 {
     objects
         .iter()
         .filter_map(|o| {
             let local = o.pose.inverse_transform_point(p);
-            o.bvh
-                .closest_point(local, f64::INFINITY, None)
-                .map(|c| r - c.signed_distance(local))
+            let closed = o.bvh.mesh().is_closed();
+            o.bvh.closest_point(local, f64::INFINITY, None).map(|c| {
+                if closed {
+                    r - c.signed_distance(local)
+                } else {
+                    r - c.distance
+                }
+            })
         })
         .fold(0.0, f64::max)
 }
