@@ -417,8 +417,10 @@ pub fn bench_gpr(
         for p in &points {
             t_mean.time(|| model.predict(*p, &mut out));
         }
-        let mut t_var = Timer::new(queries);
-        for p in &points {
+        // The variance is O(m²): cap its query count so m = 5000 takes seconds, not minutes.
+        let var_queries = queries.min(10_000_000 / m.max(1)).max(100);
+        let mut t_var = Timer::new(var_queries);
+        for p in points.iter().take(var_queries) {
             t_var.time(|| model.predict_with_variance(*p, &mut out));
         }
         cases.push(GprCase {

@@ -14,7 +14,7 @@
 //! (warm start) makes the first bound tight, which is what keeps a proxy update at a few µs
 //! on million-triangle meshes.
 
-use super::mesh::{MeshError, TriMesh, UnionFind};
+use super::mesh::{EdgeGroups, MeshError, TriMesh, UnionFind};
 use super::query::{Feature, closest_point_on_triangle, sweep_sphere_triangle};
 use glam::{DVec3, Vec3A};
 use obvhs::{BvhBuildParams, bvh2::builder::build_bvh2_from_tris, triangle::Triangle};
@@ -86,9 +86,10 @@ struct Tri {
 /// Pseudo-normals per triangle, used only once a query has found its closest feature.
 #[derive(Clone, Copy, Debug)]
 struct TriNormals {
-    /// Edge k joins vertex k and k+1.
-    edge: [DVec3; 3],
-    vertex: [DVec3; 3],
+    /// Edge k joins vertex k and k+1. f32: these only decide a sign and a push-out
+    /// direction, and at a million triangles f64 would double the largest array of the build.
+    edge: [[f32; 3]; 3],
+    vertex: [[f32; 3]; 3],
 }
 
 /// Result of a closest-point query.
@@ -403,8 +404,8 @@ impl MeshBvh {
         let n = &self.normals[t as usize];
         match f {
             Feature::Face => self.tris[t as usize].n,
-            Feature::Edge(k) => n.edge[k as usize],
-            Feature::Vertex(k) => n.vertex[k as usize],
+            Feature::Edge(k) => DVec3::from(n.edge[k as usize].map(f64::from)),
+            Feature::Vertex(k) => DVec3::from(n.vertex[k as usize].map(f64::from)),
         }
     }
 
@@ -558,37 +559,35 @@ fn pseudo_normals(mesh: &TriMesh, original: &[u32]) -> Vec<TriNormals> {
             (b - a).cross(c - a).normalize()
         })
         .collect();
-    // Corner slots 3·t + k; edge slot 3·t + k is the edge from corner k to corner k+1.
-    let mut corner_n = vec![DVec3::ZERO; 3 * nt];
-    let mut edges: Vec<(u64, u32)> = Vec::with_capacity(3 * nt);
-    for (t, tri) in mesh.triangles.iter().enumerate() {
-        let p = mesh.triangle(t);
-        for k in 0..3 {
-            let e1 = (p[(k + 1) % 3] - p[k]).normalize();
-            let e2 = (p[(k + 2) % 3] - p[k]).normalize();
-            let angle = e1.dot(e2).clamp(-1.0, 1.0).acos();
-            corner_n[3 * t + k] = face_n[t] * angle;
-            edges.push((edge_key(tri[k], tri[(k + 1) % 3]), (3 * t + k) as u32));
-        }
+    let to_f32 = |v: DVec3, fallback: DVec3| -> [f32; 3] {
+        v.try_normalize().unwrap_or(fallback).as_vec3().to_array()
+    };
+    // Written in leaf order directly, so no second full-size array is needed.
+    let mut leaf_of = vec![0u32; nt];
+    for (leaf, &t) in original.iter().enumerate() {
+        leaf_of[t as usize] = leaf as u32;
     }
-    // Sorting groups each edge's uses (several times faster than hashing at 1M triangles).
-    edges.sort_unstable_by_key(|e| e.0);
-    let mut edge_n = vec![DVec3::ZERO; 3 * nt];
+    let mut out = vec![
+        TriNormals {
+            edge: [[0.0; 3]; 3],
+            vertex: [[0.0; 3]; 3],
+        };
+        nt
+    ];
+    // Corner and edge slots are 3·t + k; edge slot 3·t + k joins corners k and k+1.
+    let edges = EdgeGroups::new(&mesh.triangles, mesh.vertices.len());
     let mut fans = UnionFind::new(3 * nt);
-    for group in edges.chunk_by(|x, y| x.0 == y.0) {
-        let sum: DVec3 = group
-            .iter()
-            .map(|&(_, slot)| face_n[slot as usize / 3])
-            .sum();
-        let s0 = group[0].1 as usize;
+    for group in edges.iter() {
+        let sum: DVec3 = group.iter().map(|&slot| face_n[slot as usize / 3]).sum();
+        let s0 = group[0] as usize;
         let a = mesh.triangles[s0 / 3][s0 % 3];
         let (a0, b0) = (s0, 3 * (s0 / 3) + (s0 % 3 + 1) % 3);
-        for &(_, slot) in group {
+        for &slot in group {
             let slot = slot as usize;
-            edge_n[slot] = sum;
-            // Edge slot 3t+k joins corners k and k+1 of t; match them to a and b.
-            let (c0, c1) = (slot, 3 * (slot / 3) + (slot % 3 + 1) % 3);
-            let (ca, cb) = if mesh.triangles[slot / 3][slot % 3] == a {
+            let t = slot / 3;
+            out[leaf_of[t] as usize].edge[slot % 3] = to_f32(sum, face_n[t]);
+            let (c0, c1) = (slot, 3 * t + (slot % 3 + 1) % 3);
+            let (ca, cb) = if mesh.triangles[t][slot % 3] == a {
                 (c0, c1)
             } else {
                 (c1, c0)
@@ -597,29 +596,28 @@ fn pseudo_normals(mesh: &TriMesh, original: &[u32]) -> Vec<TriNormals> {
             fans.union(b0, cb);
         }
     }
-    let mut fan_n = vec![DVec3::ZERO; 3 * nt];
-    for (slot, n) in corner_n.iter().enumerate() {
-        let root = fans.find(slot);
-        fan_n[root] += *n;
+    // Angle-weighted sums per fan root, then each corner takes its fan's normal.
+    let mut fan_n = vec![[0.0f64; 3]; 3 * nt];
+    for (t, n) in face_n.iter().enumerate() {
+        let p = mesh.triangle(t);
+        for k in 0..3 {
+            let e1 = (p[(k + 1) % 3] - p[k]).normalize();
+            let e2 = (p[(k + 2) % 3] - p[k]).normalize();
+            let w = *n * e1.dot(e2).clamp(-1.0, 1.0).acos();
+            let root = fans.find(3 * t + k);
+            let acc = &mut fan_n[root];
+            acc[0] += w.x;
+            acc[1] += w.y;
+            acc[2] += w.z;
+        }
     }
-    original
-        .iter()
-        .map(|&t| {
-            let t = t as usize;
-            let fallback = face_n[t];
-            let norm = |v: DVec3| v.try_normalize().unwrap_or(fallback);
-            TriNormals {
-                edge: [0, 1, 2].map(|k| norm(edge_n[3 * t + k])),
-                vertex: [0, 1, 2].map(|k| norm(fan_n[fans.find(3 * t + k)])),
-            }
-        })
-        .collect()
-}
-
-/// Undirected edge key: the two vertex indices, smaller first.
-#[inline]
-pub(crate) fn edge_key(a: u32, b: u32) -> u64 {
-    ((a.min(b) as u64) << 32) | a.max(b) as u64
+    for (t, n) in face_n.iter().enumerate() {
+        for k in 0..3 {
+            let root = fans.find(3 * t + k);
+            out[leaf_of[t] as usize].vertex[k] = to_f32(DVec3::from(fan_n[root]), *n);
+        }
+    }
+    out
 }
 
 #[cfg(test)]

@@ -114,7 +114,7 @@ impl TriMesh {
                 first,
             });
         }
-        let (boundary_edges, nonmanifold_edges) = edge_stats(&triangles);
+        let (boundary_edges, nonmanifold_edges) = edge_stats(&triangles, vertices.len());
         if boundary_edges > 0 {
             log::warn!(
                 "{source_name}: mesh is open ({boundary_edges} boundary edges); proxies can touch it, but inside/outside is only exact on closed meshes"
@@ -275,21 +275,70 @@ impl UnionFind {
 }
 
 /// Counts boundary (used once) and non-manifold (used > 2 times) undirected edges.
-fn edge_stats(triangles: &[[u32; 3]]) -> (usize, usize) {
-    let mut keys: Vec<u64> = triangles
-        .iter()
-        .flat_map(|t| [0, 1, 2].map(|k| super::bvh::edge_key(t[k], t[(k + 1) % 3])))
-        .collect();
-    keys.sort_unstable();
+fn edge_stats(triangles: &[[u32; 3]], vertex_count: usize) -> (usize, usize) {
+    let groups = EdgeGroups::new(triangles, vertex_count);
     let (mut boundary, mut nonmanifold) = (0, 0);
-    for run in keys.chunk_by(|a, b| a == b) {
-        match run.len() {
+    for g in groups.iter() {
+        match g.len() {
             1 => boundary += 1,
             2 => {}
             _ => nonmanifold += 1,
         }
     }
     (boundary, nonmanifold)
+}
+
+/// Edge slots `3·t + k` (the edge from corner k to corner k+1 of triangle t) grouped by
+/// undirected edge. Built with a counting sort on the smaller vertex index and a scan of each
+/// (short) bucket: linear time, several times faster than sorting or hashing 3M edges.
+pub(crate) struct EdgeGroups {
+    slots: Vec<u32>,
+    starts: Vec<u32>,
+}
+
+impl EdgeGroups {
+    pub(crate) fn new(triangles: &[[u32; 3]], vertex_count: usize) -> Self {
+        let ends = |slot: usize| {
+            let t = &triangles[slot / 3];
+            let (a, b) = (t[slot % 3], t[(slot % 3 + 1) % 3]);
+            (a.min(b), a.max(b))
+        };
+        let n = 3 * triangles.len();
+        let mut bucket = vec![0u32; vertex_count + 1];
+        for slot in 0..n {
+            bucket[ends(slot).0 as usize + 1] += 1;
+        }
+        for v in 0..vertex_count {
+            bucket[v + 1] += bucket[v];
+        }
+        let mut fill = bucket.clone();
+        let mut slots = vec![0u32; n];
+        for slot in 0..n {
+            let lo = ends(slot).0 as usize;
+            slots[fill[lo] as usize] = slot as u32;
+            fill[lo] += 1;
+        }
+        let mut starts = Vec::with_capacity(n / 2 + 1);
+        for v in 0..vertex_count {
+            let run = &mut slots[bucket[v] as usize..bucket[v + 1] as usize];
+            run.sort_unstable_by_key(|&s| ends(s as usize).1);
+            let base = bucket[v] as usize;
+            for i in 0..run.len() {
+                if i == 0 || ends(run[i] as usize).1 != ends(run[i - 1] as usize).1 {
+                    starts.push((base + i) as u32);
+                }
+            }
+        }
+        starts.push(n as u32);
+        Self { slots, starts }
+    }
+
+    /// Each group: the slots sharing one undirected edge.
+    pub(crate) fn iter(&self) -> impl Iterator<Item = &[u32]> {
+        self.starts
+            .windows(2)
+            .map(|w| &self.slots[w[0] as usize..w[1] as usize])
+    }
 }
 
 #[cfg(test)]
