@@ -11,6 +11,12 @@
 #![deny(unsafe_code)]
 
 pub mod bench;
+pub mod device;
 pub mod geom;
 pub mod grasp;
+pub mod hand;
 pub mod math;
+pub mod record;
+pub mod rt;
+pub mod sim;
+pub mod take;

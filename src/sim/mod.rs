@@ -1,0 +1,1 @@
+//! The simulated world: scenes (TOML) and rapier3d rigid bodies (being written).

@@ -1,0 +1,1 @@
+//! Takes: crash-safe recording, reading, export (glTF, CSV) and retargeting (being written).
