@@ -1,1 +1,62 @@
-//! Haptic devices (being written).
+//! Haptic devices: where the two real fingertips come from and where their forces go.
+//!
+//! Every backend (the scripted operator now; Phantom/OpenHaptics, HID gimbal and OpenXR hands
+//! later) implements [`HapticDevice`]. The real-time loop owns the device and calls it from
+//! one thread; the trait is `Send` so the device can be handed to that thread.
+//!
+//! Safety is shared between the loop (clamping and rate-limiting in `rt::safety`) and the
+//! device: a backend must zero its output when dropped and must never act on a force older
+//! than its own watchdog, so a stalled loop cannot leave a finger pushed.
+
+pub mod replay;
+pub mod sim;
+
+use crate::grasp::grasper::FingertipInput;
+use glam::DVec3;
+
+/// Why a device could not be read or written. One line, naming the device and the fix.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DeviceFault {
+    #[error("{device}: disconnected ({why}); reconnect it and restart the loop")]
+    Disconnected { device: String, why: String },
+    #[error("{device}: reported a non-finite position; check the device's calibration")]
+    NonFinite { device: String },
+    #[error("{device}: {why}")]
+    Other { device: String, why: String },
+}
+
+/// A two-fingertip haptic interface (eq 1's u, eq 12's f_u).
+pub trait HapticDevice: Send {
+    fn name(&self) -> &str;
+
+    /// Advances the device by `dt` seconds (hardware: no-op; simulated operator: integrates
+    /// its model) and reads both fingertips in the world frame (after calibration).
+    fn read(&mut self, dt: f64) -> Result<FingertipInput, DeviceFault>;
+
+    /// Commands the forces on [thumb, index], newtons, world frame. Already clamped by the
+    /// loop; a backend may clamp further to its hardware limits.
+    fn write_forces(&mut self, forces: [DVec3; 2]) -> Result<(), DeviceFault>;
+
+    /// Immediately removes all force (fault, stall, shutdown).
+    fn zero_forces(&mut self);
+
+    /// Whether the device's own script/recording has ended (simulated and replay devices);
+    /// hardware never ends.
+    fn finished(&self) -> bool {
+        false
+    }
+}
+
+/// Reads `device`, turning a finite-but-nonsense or NaN reading into a fault instead of
+/// letting it reach the grasper.
+pub fn checked_read(device: &mut dyn HapticDevice, dt: f64) -> Result<FingertipInput, DeviceFault> {
+    let u = device.read(dt)?;
+    let dir_ok = u.index_dir.is_none_or(|d| d.is_finite());
+    if u.thumb.is_finite() && u.index.is_finite() && dir_ok {
+        Ok(u)
+    } else {
+        Err(DeviceFault::NonFinite {
+            device: device.name().to_string(),
+        })
+    }
+}

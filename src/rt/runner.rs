@@ -1,0 +1,263 @@
+//! Running ticks: offline (simulated time, deterministic, as fast as possible) or on a
+//! dedicated real-time thread at a fixed rate.
+//!
+//! The real-time thread exchanges data only through lock-free structures made before it
+//! starts: the latest [`TickRecord`] through a triple buffer (display/IK consumers read the
+//! newest state without ever blocking the writer), every record through an SPSC ring to the
+//! recorder, commands through an SPSC ring the other way, and its statistics through a
+//! second triple buffer. It never allocates, locks, logs or does I/O in the loop; the one
+//! line about its scheduling priority is decided before the loop starts.
+
+use super::stats::LoopStats;
+use super::tick::{Physics, Tick};
+use crate::bench::thread_cpu_seconds;
+use crate::grasp::HandShape;
+use crate::record::TickRecord;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// Runs `tick` offline for at most `max_ticks` ticks of `dt`, handing every record to `sink`;
+/// stops early when the device reports it has finished. Returns the number of ticks run.
+pub fn run_offline<P: Physics>(
+    tick: &mut Tick<P>,
+    dt: f64,
+    max_ticks: u64,
+    mut sink: impl FnMut(&TickRecord),
+) -> u64 {
+    let mut n = 0;
+    while n < max_ticks && !tick.device().finished() {
+        sink(tick.step(dt));
+        n += 1;
+    }
+    n
+}
+
+/// Messages to the real-time thread.
+#[derive(Clone, Copy, Debug)]
+pub enum Command {
+    Stop,
+    SetHaptics(bool),
+    SetAdaptation(bool),
+    SetShape(HandShape),
+    /// Forget contacts and force history.
+    Reset,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RtConfig {
+    pub rate_hz: f64,
+    /// Ask the OS for real-time (FIFO) scheduling; falls back cleanly when not permitted.
+    pub realtime_priority: bool,
+    /// Records the ring to the recorder holds (at 1500 Hz, 8192 ≈ 5.5 s of slack).
+    pub record_capacity: usize,
+    /// Stop by itself when the device's script ends (simulated and replay devices).
+    pub stop_when_device_finishes: bool,
+    /// Stop after this many seconds regardless (benchmarks); `None` runs until told.
+    pub max_seconds: Option<f64>,
+}
+
+impl Default for RtConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 1500.0,
+            realtime_priority: true,
+            record_capacity: 8192,
+            stop_when_device_finishes: true,
+            max_seconds: None,
+        }
+    }
+}
+
+/// What scheduling the loop got.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Priority {
+    RealtimeFifo,
+    Elevated,
+    /// Normal priority, and why nothing better was allowed.
+    Normal(String),
+}
+
+/// The other side of a running real-time loop.
+pub struct RtHandle<P: Physics + 'static> {
+    pub snapshot: triple_buffer::Output<TickRecord>,
+    pub records: rtrb::Consumer<TickRecord>,
+    pub commands: rtrb::Producer<Command>,
+    pub stats: triple_buffer::Output<LoopStats>,
+    pub priority: Priority,
+    join: JoinHandle<(Tick<P>, LoopStats, u64)>,
+}
+
+/// The finished loop: its tick (device, world, pipeline), final statistics, records dropped
+/// because the recorder ring was full.
+pub struct RtFinished<P: Physics> {
+    pub tick: Tick<P>,
+    pub stats: LoopStats,
+    pub dropped_records: u64,
+}
+
+impl<P: Physics + 'static> RtHandle<P> {
+    pub fn is_finished(&self) -> bool {
+        self.join.is_finished()
+    }
+
+    /// Waits for the loop to end (after `Command::Stop`, its time limit or the device's end).
+    pub fn join(self) -> Result<RtFinished<P>, RtError> {
+        match self.join.join() {
+            Ok((tick, stats, dropped_records)) => Ok(RtFinished {
+                tick,
+                stats,
+                dropped_records,
+            }),
+            Err(_) => Err(RtError::Panicked),
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RtError {
+    #[error("invalid loop rate {0} Hz; use 100–20000 Hz")]
+    Rate(f64),
+    #[error("cannot start the real-time thread: {0}")]
+    Spawn(String),
+    #[error("the real-time thread panicked; device forces were zeroed")]
+    Panicked,
+}
+
+/// Starts `tick` on its own thread at `config.rate_hz`.
+pub fn spawn<P: Physics + 'static>(
+    mut tick: Tick<P>,
+    config: RtConfig,
+) -> Result<RtHandle<P>, RtError> {
+    if !(100.0..=20_000.0).contains(&config.rate_hz) {
+        return Err(RtError::Rate(config.rate_hz));
+    }
+    let (snap_in, snapshot) = triple_buffer::TripleBuffer::new(tick.record()).split();
+    let (stats_in, stats) = triple_buffer::TripleBuffer::new(&LoopStats::default()).split();
+    let (rec_tx, records) = rtrb::RingBuffer::new(config.record_capacity.max(16));
+    let (commands, cmd_rx) = rtrb::RingBuffer::new(64);
+    let (prio_tx, prio_rx) = std::sync::mpsc::channel();
+    let join = std::thread::Builder::new()
+        .name("graspxr-rt".into())
+        .spawn(move || {
+            let priority = raise_priority(config.realtime_priority);
+            let _ = prio_tx.send(priority);
+            let (stats, dropped) = rt_loop(&mut tick, config, snap_in, stats_in, rec_tx, cmd_rx);
+            (tick, stats, dropped)
+        })
+        .map_err(|e| RtError::Spawn(e.to_string()))?;
+    let priority = prio_rx
+        .recv()
+        .unwrap_or_else(|_| Priority::Normal("the loop thread ended at start-up".into()));
+    Ok(RtHandle {
+        snapshot,
+        records,
+        commands,
+        stats,
+        priority,
+        join,
+    })
+}
+
+fn raise_priority(realtime: bool) -> Priority {
+    use thread_priority::*;
+    if realtime {
+        let fifo = unix::set_thread_priority_and_policy(
+            unix::thread_native_id(),
+            ThreadPriority::Crossplatform(ThreadPriorityValue::try_from(80u8).unwrap_or_default()),
+            unix::ThreadSchedulePolicy::Realtime(unix::RealtimeThreadSchedulePolicy::Fifo),
+        );
+        if fifo.is_ok() {
+            return Priority::RealtimeFifo;
+        }
+    }
+    match set_current_thread_priority(ThreadPriority::Max) {
+        Ok(()) => Priority::Elevated,
+        Err(e) => Priority::Normal(format!(
+            "{e:?}; grant CAP_SYS_NICE or an rtprio limit (/etc/security/limits.conf) for real-time scheduling"
+        )),
+    }
+}
+
+/// The loop; returns its statistics and the number of records the full ring dropped.
+fn rt_loop<P: Physics>(
+    tick: &mut Tick<P>,
+    config: RtConfig,
+    mut snap_in: triple_buffer::Input<TickRecord>,
+    mut stats_in: triple_buffer::Input<LoopStats>,
+    mut rec_tx: rtrb::Producer<TickRecord>,
+    mut cmd_rx: rtrb::Consumer<Command>,
+) -> (LoopStats, u64) {
+    let period = 1.0 / config.rate_hz;
+    let period_d = Duration::from_secs_f64(period);
+    let watchdog = tick.config.limits.watchdog_s;
+    let spin = Duration::from_micros(60);
+    let start = Instant::now();
+    let deadline_end = config
+        .max_seconds
+        .map(|s| start + Duration::from_secs_f64(s));
+    let mut stats = LoopStats::default();
+    let mut dropped = 0u64;
+    let mut next = start;
+    let mut last_start: Option<Instant> = None;
+    loop {
+        while let Ok(cmd) = cmd_rx.pop() {
+            match cmd {
+                Command::Stop => {
+                    tick.stall();
+                    stats_in.write(stats);
+                    return (stats, dropped);
+                }
+                Command::SetHaptics(on) => tick.config.haptics = on,
+                Command::SetAdaptation(on) => tick.pipeline.set_adaptation(on),
+                Command::SetShape(shape) => {
+                    tick.pipeline.set_default_shape(shape);
+                }
+                Command::Reset => tick.pipeline.reset(),
+            }
+        }
+        let now = Instant::now();
+        if let Some(prev) = last_start {
+            let p = (now - prev).as_secs_f64();
+            stats.period_wall.record_s(p);
+            stats.jitter_wall.record_s((p - period).abs());
+            if p > watchdog {
+                stats.stalls += 1;
+                tick.stall();
+            }
+        }
+        last_start = Some(now);
+        let c0 = thread_cpu_seconds();
+        let rec = *tick.step(period);
+        let c1 = thread_cpu_seconds();
+        stats.update_cpu.record_s(c1 - c0);
+        stats.update_wall.record_s(now.elapsed().as_secs_f64());
+        stats.ticks += 1;
+        snap_in.write(rec);
+        if rec_tx.push(rec).is_err() {
+            dropped += 1;
+        }
+        if stats.ticks % 256 == 0 {
+            stats_in.write(stats);
+        }
+        let finished = config.stop_when_device_finishes && tick.device().finished();
+        if finished || deadline_end.is_some_and(|d| Instant::now() >= d) {
+            tick.stall();
+            stats_in.write(stats);
+            return (stats, dropped);
+        }
+        next += period_d;
+        let now = Instant::now();
+        if now > next {
+            stats.overruns += 1;
+            // Skip missed slots instead of bursting to catch up.
+            next = now;
+        } else {
+            if next - now > spin {
+                std::thread::sleep(next - now - spin);
+            }
+            while Instant::now() < next {
+                std::hint::spin_loop();
+            }
+        }
+    }
+}
