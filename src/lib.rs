@@ -10,6 +10,7 @@
 //! window or device.
 #![deny(unsafe_code)]
 
+pub mod app;
 pub mod bench;
 pub mod device;
 pub mod geom;

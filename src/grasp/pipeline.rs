@@ -14,7 +14,7 @@ use super::adapt::{self, Gpr, ShapingSample};
 use super::feedback::{self, GraspJacobian};
 use super::force::{ForceParams, ObjectLoad, SpringDamper};
 use super::grasper::{Degeneracy, FingertipInput, Grasper, GrasperParams, GrasperTracker};
-use super::proxy::{FingerProxy, ProxyContact, ProxyObject, ProxyParams};
+use super::proxy::{FingerProxy, ProxyContact, ProxyObject, ProxyParams, SurfaceFriction};
 use super::shape::reference_tips;
 use super::{HandShape, MAX_FINGERS, Wrench};
 use crate::geom::MeshBvh;
@@ -137,7 +137,19 @@ impl Pipeline {
 
     /// Adds a touchable object; returns its index. Not for the real-time path (allocates).
     pub fn add_object(&mut self, bvh: Arc<MeshBvh>, pose: Pose) -> usize {
-        self.objects.push(ProxyObject::new(bvh, pose));
+        self.add_object_with_friction(bvh, pose, None)
+    }
+
+    /// Adds an object whose surface has its own pad friction (scene files give one per object).
+    pub fn add_object_with_friction(
+        &mut self,
+        bvh: Arc<MeshBvh>,
+        pose: Pose,
+        friction: Option<SurfaceFriction>,
+    ) -> usize {
+        let mut object = ProxyObject::new(bvh, pose);
+        object.friction = friction;
+        self.objects.push(object);
         self.models.push(None);
         self.objects.len() - 1
     }

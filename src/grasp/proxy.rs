@@ -56,12 +56,22 @@ impl Default for ProxyParams {
     }
 }
 
+/// Friction of one surface against the fingertip pad (overrides [`ProxyParams`]' values).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SurfaceFriction {
+    pub mu_static: f64,
+    pub mu_dynamic: f64,
+    pub torsion: f64,
+}
+
 /// A rigid object the proxies can touch: its mesh BVH and its pose this tick and last tick.
 #[derive(Clone, Debug)]
 pub struct ProxyObject {
     pub bvh: Arc<MeshBvh>,
     pub pose: Pose,
     pub prev_pose: Pose,
+    /// The object's own pad friction; `None` uses the proxy's defaults.
+    pub friction: Option<SurfaceFriction>,
 }
 
 impl ProxyObject {
@@ -70,6 +80,7 @@ impl ProxyObject {
             bvh,
             pose,
             prev_pose: pose,
+            friction: None,
         }
     }
 
@@ -205,7 +216,7 @@ impl FingerProxy {
         let mut slid = false;
         if let (Anchor::Object(k), Some(_)) = (self.anchor, self.contact) {
             let n = objects[k].pose.transform_vector(self.local_normal);
-            let (t, s) = self.friction_target(p, h, n, self.sliding);
+            let (t, s) = self.friction_target(p, h, n, self.sliding, self.friction_of(&objects[k]));
             target = t;
             slid = s;
         }
@@ -318,7 +329,8 @@ impl FingerProxy {
             // hits (creases, corners) only constrain what is left of the motion.
             let fresh = self.contact.is_none() && nplanes == 0;
             let rest = if fresh {
-                let (t, s) = self.friction_target(p, h, n, false);
+                let fr = self.friction_of(&objects[hit.object]);
+                let (t, s) = self.friction_target(p, h, n, false, fr);
                 *slid |= s;
                 t - p
             } else {
@@ -393,26 +405,38 @@ impl FingerProxy {
         p
     }
 
+    /// The pad friction against `object`: its own if the scene gave one, else the defaults.
+    fn friction_of(&self, object: &ProxyObject) -> SurfaceFriction {
+        object.friction.unwrap_or(SurfaceFriction {
+            mu_static: self.params.mu_static,
+            mu_dynamic: self.params.mu_dynamic,
+            torsion: self.params.torsion,
+        })
+    }
+
     /// The friction-cone rule (Barbagli et al. 2004): with the reference `h` a depth δ below
     /// the tangent plane through the proxy at `p` (normal `n`), stick while the tangential
     /// offset is within μ·δ (μs from rest, μd while already sliding), else slide until it
     /// equals μd·δ. A reference above the plane releases the contact: go straight to it.
-    fn friction_target(&self, p: DVec3, h: DVec3, n: DVec3, sliding: bool) -> (DVec3, bool) {
+    fn friction_target(
+        &self,
+        p: DVec3,
+        h: DVec3,
+        n: DVec3,
+        sliding: bool,
+        fr: SurfaceFriction,
+    ) -> (DVec3, bool) {
         let depth = (p - h).dot(n);
         if depth <= 0.0 {
             return (h, false);
         }
         let tangential = (h - p) + n * depth;
         let tl = tangential.length();
-        let mu_stick = if sliding {
-            self.params.mu_dynamic
-        } else {
-            self.params.mu_static
-        };
+        let mu_stick = if sliding { fr.mu_dynamic } else { fr.mu_static };
         if tl <= mu_stick * depth {
             return (p, false);
         }
-        let keep = self.params.mu_dynamic * depth;
+        let keep = fr.mu_dynamic * depth;
         (p + tangential * ((tl - keep) / tl), true)
     }
 
@@ -515,13 +539,14 @@ impl FingerProxy {
                 // (rolling) follows the reference.
                 let delta = reference_rot * prev_rot.inverse();
                 let (twist, swing) = twist_swing(delta, c.normal);
+                let fr = self.friction_of(&objects[c.object]);
                 let mu = if self.twisting {
-                    self.params.mu_dynamic
+                    fr.mu_dynamic
                 } else {
-                    self.params.mu_static
+                    fr.mu_static
                 };
-                let limit_stick = self.params.torsion * mu * depth / r;
-                let limit_slip = self.params.torsion * self.params.mu_dynamic * depth / r;
+                let limit_stick = fr.torsion * mu * depth / r;
+                let limit_slip = fr.torsion * fr.mu_dynamic * depth / r;
                 let (moved, twisting) = if twist.abs() <= limit_stick {
                     (0.0, false)
                 } else {
@@ -697,6 +722,24 @@ mod tests {
         let angle = rel.cross(DVec3::Y).length().atan2(rel.dot(DVec3::Y));
         assert!((angle - 0.4f64.atan()).abs() < 1e-6, "angle {angle}");
         assert!(f.contact().unwrap().sliding);
+    }
+
+    #[test]
+    fn an_objects_own_friction_overrides_the_defaults() {
+        let mut objects = cube_object();
+        objects[0].friction = Some(SurfaceFriction {
+            mu_static: 0.1,
+            mu_dynamic: 0.05,
+            torsion: 0.5,
+        });
+        let depth = 0.01;
+        let mut f = pressed(&objects, depth);
+        // 0.45·depth is inside the default cone (μs 0.5) but outside this slippery one.
+        let h = DVec3::new(0.45 * depth, 0.055 - depth, 0.0);
+        let p = f.update(&at(h), &objects).translation;
+        let rel = p - h;
+        let angle = rel.cross(DVec3::Y).length().atan2(rel.dot(DVec3::Y));
+        assert!((angle - 0.05f64.atan()).abs() < 1e-6, "angle {angle}");
     }
 
     #[test]

@@ -1,0 +1,240 @@
+//! The numbers a take is judged by (`summary.json`), computed off the real-time path from the
+//! recorded ticks: the paper's study measures (§6.2: contact-onset spread, grip-force balance,
+//! grip/load ratio, slip) plus the safety figures (deepest proxy penetration, non-finite
+//! events).
+
+use crate::geom::MeshBvh;
+use crate::grasp::proxy::{ProxyObject, penetration_depth};
+use crate::record::TickRecord;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+/// What the summary needs to know about each scene object.
+#[derive(Clone, Debug)]
+pub struct ObjectInfo {
+    pub name: String,
+    pub mass_kg: f64,
+    pub dynamic: bool,
+    pub bvh: Arc<MeshBvh>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ObjectSummary {
+    pub name: String,
+    pub mass_kg: f64,
+    pub lifted: bool,
+    /// Largest rise of the object's centre above its starting height, m.
+    pub max_height_m: f64,
+    /// Largest motion of a contacting fingertip proxy in the object's frame during the
+    /// hold, mm.
+    pub slip_mm: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct HoldSummary {
+    pub start_s: f64,
+    pub end_s: f64,
+    /// Mean normal force per finger during the hold (0 for fingers not touching), N.
+    pub finger_normal_force_n: Vec<f64>,
+    /// Coefficient of variation of the per-finger normal forces among touching fingers.
+    pub force_balance_cv: f64,
+    /// Sum of normal forces over the held object's weight (GF/LF, Westling & Johansson).
+    pub grip_load_ratio: f64,
+    /// Object the hold refers to.
+    pub object: String,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub scene: String,
+    pub hand: String,
+    pub fingers: usize,
+    pub adaptation: bool,
+    pub rate_hz: f64,
+    pub sim_seconds: f64,
+    pub max_penetration_mm: f64,
+    pub objects: Vec<ObjectSummary>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hold: Option<HoldSummary>,
+    /// First to last fingertip touching the first target object, ms.
+    pub contact_onset_spread_ms: f64,
+    pub nonfinite_events: u64,
+    /// Peak vertical force between the held object and `contact_pair` objects (tap), N.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_contact_force_n: Option<f64>,
+    pub outputs: BTreeMap<String, String>,
+}
+
+/// Inputs besides the records.
+pub struct SummaryContext<'a> {
+    pub scene: &'a str,
+    pub hand: &'a str,
+    pub adaptation: bool,
+    pub rate_hz: f64,
+    pub objects: &'a [ObjectInfo],
+    /// Objects the task acts on; the first is the one grasp metrics refer to.
+    pub targets: &'a [usize],
+    /// Hold window (s) from the task script, if the task has one.
+    pub hold_window: Option<(f64, f64)>,
+    pub proxy_radius: f64,
+    pub nonfinite_events: u64,
+    pub gravity: f64,
+}
+
+pub fn summarize(records: &[TickRecord], ctx: &SummaryContext) -> Summary {
+    let fingers = records.first().map_or(0, |r| r.output.n);
+    let sim_seconds = records.last().map_or(0.0, |r| r.time_s);
+
+    // Deepest penetration of any proxy sphere into any object, at the recorded poses.
+    let mut proxies: Vec<ProxyObject> = ctx
+        .objects
+        .iter()
+        .map(|o| ProxyObject::new(o.bvh.clone(), crate::math::Pose::IDENTITY))
+        .collect();
+    let mut max_pen: f64 = 0.0;
+    for r in records {
+        for (p, pose) in proxies.iter_mut().zip(r.objects()) {
+            p.pose = *pose;
+        }
+        for c in &r.output.compliant[..r.output.n] {
+            max_pen = max_pen.max(penetration_depth(c.translation, ctx.proxy_radius, &proxies));
+        }
+    }
+
+    let in_hold = |t: f64| ctx.hold_window.is_some_and(|(a, b)| t >= a && t <= b);
+    let objects = ctx
+        .objects
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| o.dynamic)
+        .map(|(k, o)| {
+            let y0 = records.first().map_or(0.0, |r| r.objects[k].translation.y);
+            let max_height_m = records
+                .iter()
+                .map(|r| r.objects[k].translation.y - y0)
+                .fold(0.0, f64::max);
+            ObjectSummary {
+                name: o.name.clone(),
+                mass_kg: o.mass_kg,
+                lifted: max_height_m > 0.02,
+                max_height_m,
+                slip_mm: slip(records, k, &in_hold) * 1e3,
+            }
+        })
+        .collect();
+
+    let target = ctx.targets.first().copied();
+    let hold = match (ctx.hold_window, target) {
+        (Some((start_s, end_s)), Some(k)) => Some(hold_summary(records, ctx, k, start_s, end_s)),
+        _ => None,
+    };
+
+    Summary {
+        scene: ctx.scene.to_string(),
+        hand: ctx.hand.to_string(),
+        fingers,
+        adaptation: ctx.adaptation,
+        rate_hz: ctx.rate_hz,
+        sim_seconds,
+        max_penetration_mm: max_pen * 1e3,
+        objects,
+        hold,
+        contact_onset_spread_ms: target.map_or(0.0, |k| onset_spread(records, k) * 1e3),
+        nonfinite_events: ctx.nonfinite_events,
+        peak_contact_force_n: None,
+        outputs: BTreeMap::new(),
+    }
+}
+
+/// Largest displacement, in object `k`'s frame, of a proxy that stays in contact with it
+/// through the hold, measured from where it was when the hold (or its contact) began.
+fn slip(records: &[TickRecord], k: usize, in_hold: &impl Fn(f64) -> bool) -> f64 {
+    let mut anchor: [Option<glam::DVec3>; crate::grasp::MAX_FINGERS] = Default::default();
+    let mut worst: f64 = 0.0;
+    for r in records.iter().filter(|r| in_hold(r.time_s)) {
+        let pose = r.objects[k];
+        let n = r.output.n;
+        for ((a, contact), tip) in anchor
+            .iter_mut()
+            .zip(&r.output.contacts[..n])
+            .zip(&r.output.compliant[..n])
+        {
+            if !contact.is_some_and(|c| c.object == k) {
+                *a = None;
+                continue;
+            }
+            let local = pose.inverse_transform_point(tip.translation);
+            match a {
+                None => *a = Some(local),
+                Some(start) => worst = worst.max((local - *start).length()),
+            }
+        }
+    }
+    worst
+}
+
+fn hold_summary(
+    records: &[TickRecord],
+    ctx: &SummaryContext,
+    k: usize,
+    start_s: f64,
+    end_s: f64,
+) -> HoldSummary {
+    let n = records.first().map_or(0, |r| r.output.n);
+    let mut sum = vec![0.0; n];
+    let mut count = 0usize;
+    for r in records
+        .iter()
+        .filter(|r| r.time_s >= start_s && r.time_s <= end_s)
+    {
+        count += 1;
+        for (i, s) in sum.iter_mut().enumerate() {
+            if let Some(c) = r.output.contacts[i].filter(|c| c.object == k) {
+                *s += r.output.wrenches[i].force.dot(c.normal).max(0.0);
+            }
+        }
+    }
+    let mean: Vec<f64> = sum.iter().map(|s| s / count.max(1) as f64).collect();
+    let touching: Vec<f64> = mean.iter().copied().filter(|&f| f > 1e-3).collect();
+    let cv = if touching.len() >= 2 {
+        let m = touching.iter().sum::<f64>() / touching.len() as f64;
+        let var = touching.iter().map(|f| (f - m).powi(2)).sum::<f64>() / touching.len() as f64;
+        var.sqrt() / m
+    } else {
+        0.0
+    };
+    let weight = ctx.objects[k].mass_kg * ctx.gravity;
+    HoldSummary {
+        start_s,
+        end_s,
+        force_balance_cv: cv,
+        grip_load_ratio: if weight > 0.0 {
+            mean.iter().sum::<f64>() / weight
+        } else {
+            0.0
+        },
+        finger_normal_force_n: mean,
+        object: ctx.objects[k].name.clone(),
+    }
+}
+
+/// Time from the first to the last finger's first touch of object `k`, seconds.
+fn onset_spread(records: &[TickRecord], k: usize) -> f64 {
+    let n = records.first().map_or(0, |r| r.output.n);
+    let mut first = vec![None; n];
+    for r in records {
+        for (i, f) in first.iter_mut().enumerate() {
+            if f.is_none() && r.output.contacts[i].is_some_and(|c| c.object == k) {
+                *f = Some(r.time_s);
+            }
+        }
+    }
+    let times: Vec<f64> = first.into_iter().flatten().collect();
+    if times.len() < 2 {
+        return 0.0;
+    }
+    let lo = times.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = times.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    hi - lo
+}
