@@ -21,6 +21,8 @@ pub struct TickRecord {
     pub tick: u64,
     /// Simulated time of this tick, seconds.
     pub time_s: f64,
+    /// The device's task phase (scripted step index; 0 for hardware).
+    pub phase: u16,
     pub input: FingertipInput,
     pub output: PipelineOutput,
     /// Device forces after clamping/rate limiting (what the fingers felt), [thumb, index].

@@ -45,6 +45,17 @@ pub trait HapticDevice: Send {
     fn finished(&self) -> bool {
         false
     }
+
+    /// Index of the scripted step the device is in (simulated operator); 0 for hardware.
+    /// Recorded in every tick so task phases (reach, close, hold, …) can be found in takes.
+    fn phase(&self) -> u16 {
+        0
+    }
+
+    /// Name of that step; allocation-free.
+    fn phase_label(&self) -> &str {
+        ""
+    }
 }
 
 /// Reads `device`, turning a finite-but-nonsense or NaN reading into a fault instead of

@@ -375,6 +375,14 @@ impl HapticDevice for ScriptedOperator {
     fn finished(&self) -> bool {
         self.step >= self.script.steps.len()
     }
+
+    fn phase(&self) -> u16 {
+        self.step.min(u16::MAX as usize) as u16
+    }
+
+    fn phase_label(&self) -> &str {
+        self.label()
+    }
 }
 
 #[cfg(test)]

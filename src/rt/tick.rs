@@ -117,6 +117,7 @@ impl<P: Physics> Tick<P> {
             record: TickRecord {
                 tick: 0,
                 time_s: 0.0,
+                phase: 0,
                 input: FingertipInput {
                     thumb: DVec3::ZERO,
                     index: DVec3::ZERO,
@@ -207,6 +208,7 @@ impl<P: Physics> Tick<P> {
         self.tick += 1;
         self.record.tick = self.tick;
         self.record.time_s = self.time;
+        self.record.phase = self.device.phase();
         self.record.input = input;
         self.record.output = out;
         self.record.applied_forces = applied;
