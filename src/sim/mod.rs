@@ -1,1 +1,40 @@
-//! The simulated world: scenes (TOML) and rapier3d rigid bodies (being written).
+//! The simulated world of the paper's user study (§6.2): scenes read from TOML files and
+//! their rigid bodies in rapier3d, which the fingertip forces of eq 10 push around.
+//!
+//! * [`scene`]: the file format (documented in `assets/scenes/README.md`) and its checks.
+//! * [`shape`]: each shape as an exact proxy mesh and as rapier colliders.
+//! * [`world`]: bodies, loads from the fingertips, the fixed step, contact forces.
+//!
+//! Object indices are shared by [`Scene::objects`] and [`World::objects`]; index 0 is
+//! always the ground ([`GROUND_INDEX`]).
+
+mod schema;
+pub mod scene;
+pub mod shape;
+pub mod world;
+
+pub use scene::{
+    BodyKind, Friction, GROUND_INDEX, GROUND_NAME, ObjectSpec, Part, Scene, SceneError,
+    ShapeSpec, Task, TaskKind,
+};
+pub use world::{SimObject, World};
+
+use crate::geom::MeshError;
+use crate::geom::shapes::ShapeError;
+
+/// Why a world could not be built from a (valid) scene.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("{scene}: object `{object}`: {source}")]
+    Object {
+        scene: String,
+        object: String,
+        source: Box<SimError>,
+    },
+    #[error(transparent)]
+    Shape(ShapeError),
+    #[error(transparent)]
+    Mesh(MeshError),
+    #[error("{0}")]
+    Collider(String),
+}
