@@ -25,6 +25,8 @@ const TRIANGLE_EDGE_M: f64 = 0.01;
 const MAX_BOX_SUBDIVISIONS: u32 = 32;
 /// Wedges of the lathe collider pieces (hourglass, pawn); the proxy mesh is finer.
 const COLLIDER_SEGMENTS: usize = 24;
+/// Thickness of the stabilising disc under a lathe's flat caps (see `lathe_pieces`).
+const FOOT_THICKNESS_M: f64 = 1e-3;
 /// Relative volume gap under which a loaded mesh counts as convex (its own hull).
 const CONVEX_VOLUME_TOLERANCE: f64 = 1e-3;
 
@@ -107,6 +109,31 @@ fn lathe_pieces(profile: &[(f64, f64)]) -> Result<Vec<SharedShape>, SimError> {
         if let Some(hull) = SharedShape::convex_hull(&points) {
             pieces.push(hull);
         }
+    }
+    // Flat end caps also get a thin exact disc just inside the solid. The hull of a
+    // polygon ring triangulates the cap, and rapier's face-based manifold then picks one
+    // triangle: a pawn on the table rocks and creeps (measured: ~2 rad/s, 5 mm in 2 s).
+    // A cylinder's cap is one face, so resting contact is stable.
+    let reversed: Vec<(f64, f64)> = profile.iter().rev().copied().collect();
+    for (run, below) in [(profile, false), (reversed.as_slice(), true)] {
+        let Some(&(r_axis, yc)) = run.first() else {
+            continue;
+        };
+        // The cap may be resampled into several points: find where it meets the side.
+        let k = run.iter().take_while(|p| (p.1 - yc).abs() < 1e-9).count();
+        if r_axis > 1e-12 || k < 2 || k >= run.len() {
+            continue;
+        }
+        let ((r0, y0), (r1, y1)) = (run[k - 1], run[k]);
+        let t = FOOT_THICKNESS_M.min((y1 - y0).abs());
+        let r = r0.min(r0 + (r1 - r0) * t / (y1 - y0).abs());
+        if r <= 1e-12 {
+            continue;
+        }
+        let centre = if below { yc - 0.5 * t } else { yc + 0.5 * t };
+        let disc = SharedShape::cylinder(0.5 * t, r);
+        let at = rapier3d_f64::math::Pose::from_translation(RVec::new(0.0, centre, 0.0));
+        pieces.push(SharedShape::compound(vec![(at, disc)]));
     }
     if pieces.is_empty() {
         return Err(SimError::Collider(
