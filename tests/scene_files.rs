@@ -181,7 +181,10 @@ fn missing_mesh_file_names_the_resolved_path() {
         r#"shape = { type = "box", half_extents = [0.025, 0.025, 0.025] }"#,
         r#"shape = { type = "mesh", path = "meshes/nope.obj" }"#,
     ));
-    assert!(e.contains("scenes/meshes/nope.obj") && e.contains("relative to the scene file"), "{e}");
+    assert!(
+        e.contains("scenes/meshes/nope.obj") && e.contains("relative to the scene file"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -201,12 +204,15 @@ fn task_target_that_is_not_an_object_is_refused() {
 #[test]
 fn other_semantic_errors_are_one_line() {
     for (from, to) in [
-        ("kind = \"lift\"", "kind = \"tap\""),                  // no platform
-        ("name = \"block\"", "name = \"ground\""),              // reserved name
-        ("mass_kg = 0.1", "body = \"fixed\"\nmass_kg = 0.1"),   // fixed with a mass
+        ("kind = \"lift\"", "kind = \"tap\""),     // no platform
+        ("name = \"block\"", "name = \"ground\""), // reserved name
+        ("mass_kg = 0.1", "body = \"fixed\"\nmass_kg = 0.1"), // fixed with a mass
         ("mass_kg = 0.1", "mass_kg = nan"),
         ("[0.025, 0.025, 0.025]", "[0.025, -0.025, 0.025]"),
-        ("position = [0.0, 0.025, 0.0]", "friction = { static = 0.2, dynamic = 0.5 }"),
+        (
+            "position = [0.0, 0.025, 0.0]",
+            "friction = { static = 0.2, dynamic = 0.5 }",
+        ),
         ("hands = [\"pinch\"]", "hands = []"),
         ("targets = [\"block\"]", "targets = []"),
     ] {
@@ -223,7 +229,15 @@ fn unreadable_file_names_the_path() {
 
 #[test]
 fn garbage_never_panics() {
-    for text in ["", "\u{0}", "[[object]]", "name = 1", "hands = [1]", "[task]\nkind = 3", "🦀 = ["] {
+    for text in [
+        "",
+        "\u{0}",
+        "[[object]]",
+        "name = 1",
+        "hands = [1]",
+        "[task]\nkind = 3",
+        "🦀 = [",
+    ] {
         assert!(Scene::from_toml(text, Path::new("g.toml")).is_err());
     }
 }

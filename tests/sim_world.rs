@@ -133,11 +133,17 @@ fn block_resting_on_the_tap_platform_weighs_m_g_on_it() {
         let b = w.index_of(name).unwrap();
         w.reset();
         let top = w.pose(platform).translation.y + 0.03;
-        w.set_pose(b, Pose::from_translation(DVec3::new(0.1, top + half + 0.002, 0.0)));
+        w.set_pose(
+            b,
+            Pose::from_translation(DVec3::new(0.1, top + half + 0.002, 0.0)),
+        );
         run(&mut w, 0.5, |_| {});
         let f = w.contact_force_between(b, platform);
         let mg = m * 9.81;
-        assert!((f - mg).abs() < 0.05 * mg, "{name}: {f} N on the platform, m·g = {mg} N");
+        assert!(
+            (f - mg).abs() < 0.05 * mg,
+            "{name}: {f} N on the platform, m·g = {mg} N"
+        );
         assert_eq!(w.contact_force_between(b, GROUND_INDEX), 0.0);
         assert!(w.contact_force_between(platform, b) == f);
     }
@@ -149,7 +155,12 @@ fn reset_restores_the_scene() {
     let mut w = World::new(&Scene::load(&path).unwrap()).unwrap();
     let start: Vec<Pose> = (0..w.objects().len()).map(|i| w.pose(i)).collect();
     run(&mut w, 0.05, |w| {
-        w.apply_load(1, DVec3::new(5.0, 5.0, 0.0), DVec3::ZERO, DVec3::new(0.0, 0.05, 0.0))
+        w.apply_load(
+            1,
+            DVec3::new(5.0, 5.0, 0.0),
+            DVec3::ZERO,
+            DVec3::new(0.0, 0.05, 0.0),
+        )
     });
     assert_ne!(w.pose(1), start[1]);
     w.reset();
@@ -168,7 +179,12 @@ fn lift_scene_step_cost_and_allocations() {
     let load = |w: &mut World| {
         for i in 1..w.objects().len() {
             let c = w.center_of_mass(i);
-            w.apply_load(i, DVec3::new(0.0, 0.5, 0.0), DVec3::ZERO, c + DVec3::X * 0.01);
+            w.apply_load(
+                i,
+                DVec3::new(0.0, 0.5, 0.0),
+                DVec3::ZERO,
+                c + DVec3::X * 0.01,
+            );
         }
     };
     run(&mut w, 0.3, load); // warm-up: contacts found, caches sized
@@ -206,7 +222,14 @@ fn lift_scene_step_cost_and_allocations() {
 #[test]
 fn shipped_scenes_stay_put_when_left_alone() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes");
-    for file in ["lift-block", "scratch", "tap", "hourglass", "chess-pawn", "hammer"] {
+    for file in [
+        "lift-block",
+        "scratch",
+        "tap",
+        "hourglass",
+        "chess-pawn",
+        "hammer",
+    ] {
         let scene = Scene::load(&dir.join(format!("{file}.toml"))).unwrap();
         let mut w = World::new(&scene).unwrap();
         let start: Vec<Pose> = (0..w.objects().len()).map(|i| w.pose(i)).collect();
@@ -216,9 +239,19 @@ fn shipped_scenes_stay_put_when_left_alone() {
             let moved = (q.translation - p.translation).length();
             let turned = q.rotation.angle_between(p.rotation);
             let name = &w.objects()[i].name;
-            println!("{file}: {name} moved {:.2} mm, turned {:.2}°", moved * 1e3, turned.to_degrees());
-            assert!(moved < 5e-3 && turned < 0.1, "{file}: {name} moved {moved} m, turned {turned} rad");
-            assert!(w.velocity(i).0.length() < 1e-2, "{file}: {name} still moving");
+            println!(
+                "{file}: {name} moved {:.2} mm, turned {:.2}°",
+                moved * 1e3,
+                turned.to_degrees()
+            );
+            assert!(
+                moved < 5e-3 && turned < 0.1,
+                "{file}: {name} moved {moved} m, turned {turned} rad"
+            );
+            assert!(
+                w.velocity(i).0.length() < 1e-2,
+                "{file}: {name} still moving"
+            );
         }
     }
 }

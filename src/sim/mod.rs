@@ -8,14 +8,14 @@
 //! Object indices are shared by [`Scene::objects`] and [`World::objects`]; index 0 is
 //! always the ground ([`GROUND_INDEX`]).
 
-mod schema;
 pub mod scene;
+mod schema;
 pub mod shape;
 pub mod world;
 
 pub use scene::{
-    BodyKind, Friction, GROUND_INDEX, GROUND_NAME, ObjectSpec, Part, Scene, SceneError,
-    ShapeSpec, Task, TaskKind,
+    BodyKind, Friction, GROUND_INDEX, GROUND_NAME, ObjectSpec, Part, Scene, SceneError, ShapeSpec,
+    Task, TaskKind,
 };
 pub use world::{SimObject, World};
 

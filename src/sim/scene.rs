@@ -81,19 +81,32 @@ impl Friction {
 #[derive(Clone, Debug, PartialEq)]
 pub enum ShapeSpec {
     /// Centred box.
-    Box { half_extents: DVec3 },
-    Sphere { radius: f64 },
+    Box {
+        half_extents: DVec3,
+    },
+    Sphere {
+        radius: f64,
+    },
     /// Along local Y; total height `2·(half_height + radius)`.
-    Capsule { radius: f64, half_height: f64 },
+    Capsule {
+        radius: f64,
+        half_height: f64,
+    },
     /// Along local Y; total height `2·half_height`.
-    Cylinder { radius: f64, half_height: f64 },
+    Cylinder {
+        radius: f64,
+        half_height: f64,
+    },
     /// The paper's concave hourglass (Task 4): 10 cm tall, centred, 4 cm waist, 8 cm ends.
     Hourglass,
     /// The chess pawn (Task 4): ~5 cm tall, standing on local `y = 0`.
     Pawn,
     /// A mesh file (OBJ, glTF, GLB); `path` is already resolved against the scene file's
     /// folder; vertices are multiplied by `scale`.
-    Mesh { path: PathBuf, scale: f64 },
+    Mesh {
+        path: PathBuf,
+        scale: f64,
+    },
 }
 
 /// One shape of a compound object, placed in the object's frame.
@@ -181,10 +194,7 @@ impl Scene {
     /// relative mesh paths.
     pub fn from_toml(text: &str, origin: &Path) -> Result<Scene, SceneError> {
         let raw: RawScene = toml::from_str(text).map_err(|e| {
-            let (line, column) = e
-                .span()
-                .map(|s| line_col(text, s.start))
-                .unwrap_or((1, 1));
+            let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((1, 1));
             SceneError::Syntax {
                 path: origin.display().to_string(),
                 line,
@@ -481,7 +491,7 @@ impl Checker<'_> {
                 radius,
                 half_height,
             } => {
-                if !pos(*radius) || !(half_height.is_finite() && *half_height >= 0.0) {
+                if !(pos(*radius) && half_height.is_finite() && *half_height >= 0.0) {
                     return Err(bad("capsule radius (and half_height ≥ 0)"));
                 }
                 ShapeSpec::Capsule {
@@ -547,7 +557,10 @@ impl Checker<'_> {
         };
         let s = *f.static_mu.get_ref();
         let d = *f.dynamic_mu.get_ref();
-        let t = f.torsional.as_ref().map_or(default.torsional, |t| *t.get_ref());
+        let t = f
+            .torsional
+            .as_ref()
+            .map_or(default.torsional, |t| *t.get_ref());
         let ok = |x: f64| x.is_finite() && x >= 0.0;
         if !ok(s) || !ok(d) || !ok(t) {
             return Err(self.at(

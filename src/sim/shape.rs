@@ -9,8 +9,8 @@
 //!
 //! Meshes here are in the part's frame; `sim::world` moves them into the object frame.
 
-use super::scene::ShapeSpec;
 use super::SimError;
+use super::scene::ShapeSpec;
 use crate::geom::shapes::{self, ShapeError};
 use crate::geom::{TriMesh, load::load_mesh};
 use glam::DVec3;

@@ -255,9 +255,14 @@ impl World {
         if !(pose.translation.is_finite() && pose.rotation.is_finite()) {
             return;
         }
-        let Some(&h) = self.handles.get(i) else { return };
+        let Some(&h) = self.handles.get(i) else {
+            return;
+        };
         if let Some(rb) = self.physics.bodies.get_mut(h) {
-            rb.set_position(to_rpose(Pose::new(pose.rotation.normalize(), pose.translation)), true);
+            rb.set_position(
+                to_rpose(Pose::new(pose.rotation.normalize(), pose.translation)),
+                true,
+            );
             if rb.is_dynamic() {
                 rb.set_linvel(RVec::ZERO, true);
                 rb.set_angvel(RVec::ZERO, true);
@@ -294,10 +299,7 @@ impl World {
 }
 
 fn to_rpose(p: Pose) -> RPose {
-    RPose::from_parts(
-        to_r(p.translation),
-        RRot::from_array(p.rotation.to_array()),
-    )
+    RPose::from_parts(to_r(p.translation), RRot::from_array(p.rotation.to_array()))
 }
 
 fn from_rpose(p: &RPose) -> Pose {
