@@ -263,5 +263,57 @@ fn mesh_object_loads_relative_to_the_scene_file() {
     assert!((world.simulated_mass_kg(i) - 0.1).abs() < 1e-9);
     let (lo, hi) = world.objects()[i].bvh.bounds();
     assert!((hi - lo - DVec3::splat(0.04)).length() < 1e-6, "{lo} {hi}");
+    let spec = &scene.objects[i].parts[0].shape;
+    let mesh = graspxr::sim::shape::proxy_mesh(spec).unwrap();
+    let shapes = graspxr::sim::shape::collider_shapes(spec, &mesh).unwrap();
+    assert!(
+        shapes[0].as_convex_polyhedron().is_some(),
+        "a convex mesh is its own hull"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A concave mesh (an L of two cubes) goes through VHACD; the body still weighs its mass.
+#[test]
+fn concave_mesh_object_is_decomposed_and_keeps_its_mass() {
+    let dir = std::env::temp_dir().join(format!("graspxr-scene-l-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // An L-shaped prism: profile in x–y extruded along z (units: cm).
+    let profile = [(0, 0), (4, 0), (4, 2), (2, 2), (2, 4), (0, 4)];
+    let mut obj = String::new();
+    for z in [0, 2] {
+        for (x, y) in profile {
+            obj += &format!("v {x} {y} {z}\n");
+        }
+    }
+    // Caps (fan from vertex 1 is valid for this L: it is star-shaped from the corner).
+    for k in 2..6 {
+        obj += &format!("f 1 {} {}\n", k + 1, k);
+        obj += &format!("f 7 {} {}\n", k + 6, k + 7);
+    }
+    for k in 0..6 {
+        let (a, b) = (k + 1, (k + 1) % 6 + 1);
+        obj += &format!("f {a} {b} {}\nf {a} {} {}\n", b + 6, b + 6, a + 6);
+    }
+    std::fs::write(dir.join("l.obj"), obj).unwrap();
+    let text = GOOD.replace(
+        r#"shape = { type = "box", half_extents = [0.025, 0.025, 0.025] }"#,
+        r#"shape = { type = "mesh", path = "l.obj", scale = 0.01 }"#,
+    );
+    let path = dir.join("l.toml");
+    std::fs::write(&path, text).unwrap();
+    let scene = Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let world = World::new(&scene).unwrap_or_else(|e| panic!("{e}"));
+    let i = world.index_of("block").unwrap();
+    assert!((world.simulated_mass_kg(i) - 0.1).abs() < 1e-9);
+    assert!(world.objects()[i].bvh.mesh().is_closed());
+    let spec = &scene.objects[i].parts[0].shape;
+    let mesh = graspxr::sim::shape::proxy_mesh(spec).unwrap();
+    let shapes = graspxr::sim::shape::collider_shapes(spec, &mesh).unwrap();
+    assert_eq!(shapes.len(), 1);
+    assert!(
+        shapes[0].as_compound().is_some(),
+        "VHACD pieces, not the hull"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
