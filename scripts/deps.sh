@@ -40,3 +40,18 @@ graspxr_ensure_rust() {
         rustup component list --installed 2>/dev/null | grep -q '^clippy' || rustup component add clippy rustfmt >/dev/null 2>&1 || true
     fi
 }
+
+# The Khronos glTF-Validator (npm `gltf-validator`) for tests/export_glb_validates.rs,
+# installed into tools/node_modules from tools/package.json. Idempotent: does nothing when
+# it is already there. Without npm it prints what to install and continues; that test then
+# fails with the same instruction rather than passing silently.
+graspxr_install_gltf_validator() {
+    [ -d tools/node_modules/gltf-validator ] && return 0
+    if ! command -v npm >/dev/null 2>&1; then
+        echo "graspxr: npm not found; install Node.js 20+ (e.g. sudo apt-get install -y nodejs npm)," >&2
+        echo "  then run: npm install --prefix tools" >&2
+        return 0
+    fi
+    echo "graspxr: installing the glTF validator (npm install --prefix tools)"
+    npm install --prefix tools --no-audit --no-fund --loglevel=error
+}

@@ -5,4 +5,5 @@ cd "$(dirname "$0")/.."
 . scripts/deps.sh
 graspxr_ensure_rust
 graspxr_install_packages "${GRASPXR_BUILD_PACKAGES[@]}" "${GRASPXR_TEST_PACKAGES[@]}"
+graspxr_install_gltf_validator
 cargo test --locked "$@"

@@ -26,13 +26,20 @@ fn synthetic_rig() -> HandRig {
         let mut chain = Vec::new();
         for (k, len) in [0.06, 0.03, 0.025].into_iter().enumerate() {
             let parent = chain.last().copied().unwrap_or(0);
-            let offset = if k == 0 { DVec3::new(x, len, 0.0) } else { DVec3::new(0.0, len, 0.0) };
+            let offset = if k == 0 {
+                DVec3::new(x, len, 0.0)
+            } else {
+                DVec3::new(0.0, len, 0.0)
+            };
             chain.push(joints.len());
             joints.push(Joint {
                 name: format!("{f}-{k}"),
                 parent: Some(parent),
                 rest: Pose::new(DQuat::from_rotation_z(0.1 * x.signum()), offset),
-                limits: JointLimits { min: DVec3::splat(-1.5), max: DVec3::splat(1.5) },
+                limits: JointLimits {
+                    min: DVec3::splat(-1.5),
+                    max: DVec3::splat(1.5),
+                },
             });
         }
         fingers.push(FingerChain {
@@ -64,7 +71,11 @@ fn synthetic_rig() -> HandRig {
     let mut weights = Vec::new();
     for corner in 0..8u32 {
         let (x, y, z) = (corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
-        let p = [(x as f32 - 0.5) * 0.05, y as f32 * 0.13, (z as f32 - 0.5) * 0.02];
+        let p = [
+            (x as f32 - 0.5) * 0.05,
+            y as f32 * 0.13,
+            (z as f32 - 0.5) * 0.02,
+        ];
         positions.push(p);
         let n = glam::Vec3::new(x as f32 - 0.5, y as f32 - 0.5, z as f32 - 0.5).normalize();
         normals.push(n.to_array());
@@ -92,7 +103,14 @@ fn synthetic_rig() -> HandRig {
         wrist: 0,
         fingers,
         wrist_offset: Pose::from_translation(DVec3::new(0.0, -0.08, 0.0)),
-        mesh: SkinnedMesh { positions, normals, joints: skin_joints, weights, indices, inverse_bind },
+        mesh: SkinnedMesh {
+            positions,
+            normals,
+            joints: skin_joints,
+            weights,
+            indices,
+            inverse_bind,
+        },
     }
 }
 
@@ -118,9 +136,18 @@ fn exported_glb_has_no_validator_errors() {
         .map(|k| {
             let t = 10.0 + k as f64 / 30.0; // take clock, not starting at 0
             let curl = (t * 3.0).sin() * 0.6;
-            let wrist = Pose::new(DQuat::from_rotation_y(t * 0.5), DVec3::new(0.1 * t, 1.0, 0.2));
+            let wrist = Pose::new(
+                DQuat::from_rotation_y(t * 0.5),
+                DVec3::new(0.1 * t, 1.0, 0.2),
+            );
             let rotations = (0..n)
-                .map(|j| if j == 0 { DQuat::IDENTITY } else { DQuat::from_rotation_x(curl) })
+                .map(|j| {
+                    if j == 0 {
+                        DQuat::IDENTITY
+                    } else {
+                        DQuat::from_rotation_x(curl)
+                    }
+                })
                 .collect();
             (t, HandPose { wrist, rotations })
         })
@@ -129,12 +156,23 @@ fn exported_glb_has_no_validator_errors() {
     let cube_track: Vec<(f64, Pose)> = (0..120)
         .map(|k| {
             let t = 10.0 + k as f64 / 60.0;
-            (t, Pose::new(DQuat::from_rotation_z(t), DVec3::new(0.0, 1.0 + 0.05 * t.sin(), 0.3)))
+            (
+                t,
+                Pose::new(
+                    DQuat::from_rotation_z(t),
+                    DVec3::new(0.0, 1.0 + 0.05 * t.sin(), 0.3),
+                ),
+            )
         })
         .collect();
     let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("export-test.glb");
-    export_glb(&out, &rig, &hand_frames, &[("cube".to_string(), &cube, cube_track)])
-        .expect("export");
+    export_glb(
+        &out,
+        &rig,
+        &hand_frames,
+        &[("cube".to_string(), &cube, cube_track)],
+    )
+    .expect("export");
 
     // Structure, read back with the gltf crate.
     let bytes = std::fs::read(&out).unwrap();
@@ -142,7 +180,11 @@ fn exported_glb_has_no_validator_errors() {
     let skin = doc.skins().next().expect("a skin");
     assert_eq!(skin.joints().count(), n);
     let anim = doc.animations().next().expect("an animation");
-    assert_eq!(anim.channels().count(), n + 2 + 2, "joints + hand root T/R + cube T/R");
+    assert_eq!(
+        anim.channels().count(),
+        n + 2 + 2,
+        "joints + hand root T/R + cube T/R"
+    );
     assert_eq!(doc.meshes().count(), 2);
 
     let run = Command::new("node").arg(&script).arg(&out).output();
@@ -155,5 +197,9 @@ fn exported_glb_has_no_validator_errors() {
         .unwrap_or_else(|e| panic!("validator printed no report ({e}); stderr: {stderr}"));
     println!("{report:#}");
     assert_eq!(report["numErrors"], 0, "glTF-Validator errors: {report:#}");
-    assert!(run.status.success(), "validator exit status {:?}", run.status);
+    assert!(
+        run.status.success(),
+        "validator exit status {:?}",
+        run.status
+    );
 }

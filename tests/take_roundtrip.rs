@@ -13,9 +13,16 @@ use take_common::*;
 /// 2.5 s at 1500 Hz: two full one-second chunks and a half chunk.
 const FRAMES: usize = 3750;
 
-fn write_take(name: &str, frames: &[graspxr::record::TickRecord], compress: bool) -> std::path::PathBuf {
+fn write_take(
+    name: &str,
+    frames: &[graspxr::record::TickRecord],
+    compress: bool,
+) -> std::path::PathBuf {
     let path = temp_path(name);
-    let options = TakeOptions { chunk_frames: 0, compress };
+    let options = TakeOptions {
+        chunk_frames: 0,
+        compress,
+    };
     let mut w = TakeWriter::create_with(&path, &header(), options).expect("create take");
     assert_eq!(w.chunk_frames(), 1500, "default chunk = rate_hz frames");
     for r in frames {
@@ -65,12 +72,37 @@ fn roundtrip_is_bit_identical_compressed_and_not() {
     }
 }
 
+/// Not a pass/fail check: prints the file size per second of a plausible 1500 Hz take.
+#[test]
+fn bytes_per_second_of_a_plausible_take() {
+    let frames: Vec<_> = (0..3000).map(smooth_record).collect();
+    for compress in [true, false] {
+        let path = temp_path(&format!("size-{compress}.take"));
+        let options = TakeOptions {
+            chunk_frames: 0,
+            compress,
+        };
+        let mut w = TakeWriter::create_with(&path, &header(), options).unwrap();
+        frames.iter().for_each(|r| w.append(r).unwrap());
+        let stats = w.finish().unwrap();
+        let back = Take::open(&path).unwrap();
+        assert!(frames.iter().zip(&back.frames).all(|(a, b)| same(a, b)));
+        println!(
+            "plausible take, compress={compress}: {} bytes/s at 1500 Hz",
+            stats.bytes / 2
+        );
+    }
+}
+
 #[test]
 fn truncation_at_any_offset_recovers_complete_chunks() {
     let path = write_take("truncate.take", &records(FRAMES, 11), true);
     let bytes = std::fs::read(&path).unwrap();
     let (header_end, ends) = chunk_ends(&bytes);
-    assert_eq!(ends.iter().map(|e| e.1).collect::<Vec<_>>(), [1500, 1500, 750, 0]);
+    assert_eq!(
+        ends.iter().map(|e| e.1).collect::<Vec<_>>(),
+        [1500, 1500, 750, 0]
+    );
     let mut offsets: Vec<usize> = (0..header_end + 2).collect();
     for &(end, _) in &ends {
         offsets.extend([end - 1, end, end + 1]);
@@ -107,7 +139,11 @@ fn flipped_bytes_are_caught_by_crc() {
         let mut bad = bytes.clone();
         bad[at] ^= 0x10;
         let take = Take::read_from(&bad[..], "flip.take").expect("header intact");
-        assert_eq!((take.frames.len(), take.truncated), (1500, true), "flip at {at}");
+        assert_eq!(
+            (take.frames.len(), take.truncated),
+            (1500, true),
+            "flip at {at}"
+        );
     }
     // A byte of the header JSON: nothing can be trusted, so it is an error.
     let mut bad = bytes.clone();
@@ -129,7 +165,11 @@ fn bad_files_give_one_line_errors_naming_the_file() {
     future[8] = 2;
     let cases: [(&str, Vec<u8>, &str); 4] = [
         ("empty.take", vec![], "not a graspxr take"),
-        ("wrong-magic.take", b"PK\x03\x04 definitely a zip".to_vec(), "not a graspxr take"),
+        (
+            "wrong-magic.take",
+            b"PK\x03\x04 definitely a zip".to_vec(),
+            "not a graspxr take",
+        ),
         ("future.take", future, "newer than this graspxr"),
         ("garbage-json.take", garbage, "header JSON"),
     ];
@@ -141,12 +181,19 @@ fn bad_files_give_one_line_errors_naming_the_file() {
         assert!(msg.contains(name) && msg.contains(needle), "{msg}");
         assert!(!msg.contains('\n'), "one line: {msg}");
     }
-    let missing = Take::open(temp_path("missing.take")).unwrap_err().to_string();
-    assert!(missing.contains("missing.take") && !missing.contains('\n'), "{missing}");
+    let missing = Take::open(temp_path("missing.take"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        missing.contains("missing.take") && !missing.contains('\n'),
+        "{missing}"
+    );
     // Takes are never overwritten.
     let existing = temp_path("exists.take");
     std::fs::write(&existing, b"x").unwrap();
-    let e = TakeWriter::create(&existing, &header()).err().expect("refuses to overwrite");
+    let e = TakeWriter::create(&existing, &header())
+        .err()
+        .expect("refuses to overwrite");
     assert!(matches!(e, TakeError::Exists { .. }), "{e}");
 }
 
@@ -159,7 +206,9 @@ fn recorder_thread_records_10000_pushed_frames_without_loss() {
     let recorder = Recorder::spawn(&path, &header(), consumer).expect("spawn");
     // ~10 kHz, several times the loop's rate: the producer never finds the ring full.
     for (i, r) in frames.iter().enumerate() {
-        producer.push(*r).unwrap_or_else(|_| panic!("ring full at frame {i}"));
+        producer
+            .push(*r)
+            .unwrap_or_else(|_| panic!("ring full at frame {i}"));
         if i % 20 == 19 {
             std::thread::sleep(Duration::from_millis(2));
         }
@@ -181,7 +230,10 @@ fn csv_resamples_nearest_previous_at_100_hz() {
     let csv = temp_path("csv.csv");
     let rows = export_csv(&take, &csv, DEFAULT_CSV_RATE_HZ).expect("export");
     let duration = take.duration_s();
-    assert!(rows.abs_diff((duration * 100.0).floor() as usize + 1) <= 1, "{rows} rows");
+    assert!(
+        rows.abs_diff((duration * 100.0).floor() as usize + 1) <= 1,
+        "{rows} rows"
+    );
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
     let head: Vec<&str> = lines.next().unwrap().split(',').collect();
@@ -216,11 +268,23 @@ fn csv_resamples_nearest_previous_at_100_hz() {
         assert_eq!(cells[col("tick")], f.tick as f64);
         assert_eq!(cells[col("thumb_y")], f.input.thumb.y);
         assert_eq!(cells[col("grasper_qw")], f.output.grasper.pose.rotation.w);
-        assert_eq!(cells[col("f2_middle_compliant_z")], f.output.compliant[2].translation.z);
+        assert_eq!(
+            cells[col("f2_middle_compliant_z")],
+            f.output.compliant[2].translation.z
+        );
         let c = f.output.contacts[1];
-        assert_eq!(cells[col("f1_index_in_contact")], if c.is_some() { 1.0 } else { 0.0 });
-        assert_eq!(cells[col("f1_index_contact_object")], c.map_or(-1.0, |c| c.object as f64));
-        assert_eq!(cells[col("f4_little_force_mag")], f.output.wrenches[4].force.length());
+        assert_eq!(
+            cells[col("f1_index_in_contact")],
+            if c.is_some() { 1.0 } else { 0.0 }
+        );
+        assert_eq!(
+            cells[col("f1_index_contact_object")],
+            c.map_or(-1.0, |c| c.object as f64)
+        );
+        assert_eq!(
+            cells[col("f4_little_force_mag")],
+            f.output.wrenches[4].force.length()
+        );
         assert_eq!(cells[col("device_index_fz")], f.applied_forces[1].z);
         assert_eq!(cells[col("o1_mug_handle_qx")], f.objects[1].rotation.x);
         count += 1;

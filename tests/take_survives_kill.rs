@@ -61,15 +61,28 @@ fn take_survives_sigkill() {
     std::thread::sleep(Duration::from_secs_f64(2.6));
     child.kill().expect("SIGKILL the child");
     let status = child.wait().expect("reap the child");
-    assert!(!status.success(), "child must die by the signal, not finish: {status:?}");
+    assert!(
+        !status.success(),
+        "child must die by the signal, not finish: {status:?}"
+    );
 
     let take = Take::open(&path).unwrap_or_else(|e| panic!("killed take must open: {e}"));
     let n = take.frames.len();
-    println!("recovered {n} frames ({:.2} s), truncated = {}", n as f64 / RATE_HZ, take.truncated);
+    println!(
+        "recovered {n} frames ({:.2} s), truncated = {}",
+        n as f64 / RATE_HZ,
+        take.truncated
+    );
     assert!(take.truncated, "no end marker after a kill");
-    assert!(n as f64 >= 1.5 * RATE_HZ, "only {n} frames survived 2.6 s of recording");
+    assert!(
+        n as f64 >= 1.5 * RATE_HZ,
+        "only {n} frames survived 2.6 s of recording"
+    );
     assert_eq!(n % 1500, 0, "whole one-second chunks only");
     for (i, r) in take.frames.iter().enumerate() {
-        assert_eq!(r.tick, i as u64, "frames are consecutive: nothing lost inside a chunk");
+        assert_eq!(
+            r.tick, i as u64,
+            "frames are consecutive: nothing lost inside a chunk"
+        );
     }
 }

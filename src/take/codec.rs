@@ -32,8 +32,14 @@ pub(crate) fn check_record(r: &TickRecord) -> Result<(), String> {
     let n = r.output.n;
     let too_big = |i: usize| u32::try_from(i).is_err();
     if r.output.adapted_object.is_some_and(too_big)
-        || r.output.contacts[..n].iter().flatten().any(|c| too_big(c.object))
-        || r.output.loads[..n].iter().flatten().any(|l| too_big(l.object))
+        || r.output.contacts[..n]
+            .iter()
+            .flatten()
+            .any(|c| too_big(c.object))
+        || r.output.loads[..n]
+            .iter()
+            .flatten()
+            .any(|l| too_big(l.object))
     {
         return Err(format!("tick {}: object index does not fit in u32", r.tick));
     }

@@ -6,8 +6,8 @@
 //! value in the CSV is one that the loop actually produced, which matters for contact flags
 //! and for forces that jump at contact onset.
 
-use super::format::Take;
 use super::TakeError;
+use super::format::Take;
 use crate::grasp::MAX_FINGERS;
 use crate::grasp::shape::Morphology;
 use crate::record::{MAX_OBJECTS, TickRecord};
@@ -108,8 +108,16 @@ fn write_row(line: &mut String, t: f64, r: &TickRecord, fingers: usize, objects:
     v(g.aperture);
     let o = &r.output;
     for i in 0..fingers {
-        o.reference[i].translation.to_array().into_iter().for_each(&mut v);
-        o.compliant[i].translation.to_array().into_iter().for_each(&mut v);
+        o.reference[i]
+            .translation
+            .to_array()
+            .into_iter()
+            .for_each(&mut v);
+        o.compliant[i]
+            .translation
+            .to_array()
+            .into_iter()
+            .for_each(&mut v);
         let f = o.wrenches[i].force;
         f.to_array().into_iter().for_each(&mut v);
         v(f.length());
@@ -157,6 +165,12 @@ fn object_labels(take: &Take) -> Vec<String> {
 /// Keeps names safe as CSV header cells and as identifiers in analysis scripts.
 fn sanitize(name: &str) -> String {
     name.chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect()
 }

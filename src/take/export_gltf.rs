@@ -24,6 +24,10 @@ use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+/// One object to export: its name, its mesh (object frame) and its world pose over time
+/// (seconds on the take's clock).
+pub type ObjectTrack<'a> = (String, &'a TriMesh, Vec<(f64, Pose)>);
+
 /// Writes `path` as one binary glTF: the rig's skeleton, skin and skinned mesh animated by
 /// `hand_frames`, and one mesh node per object animated by its pose track.
 ///
@@ -36,7 +40,7 @@ pub fn export_glb(
     path: impl AsRef<Path>,
     rig: &HandRig,
     hand_frames: &[(f64, HandPose)],
-    objects: &[(String, &TriMesh, Vec<(f64, Pose)>)],
+    objects: &[ObjectTrack<'_>],
 ) -> Result<(), TakeError> {
     let path = path.as_ref();
     let invalid = |reason: String| TakeError::InvalidInput {
@@ -73,7 +77,10 @@ fn check_rig(rig: &HandRig, frames: &[(f64, HandPose)]) -> Result<(), String> {
             return Err(format!("joint {j} ({}) is on a parent cycle", joint.name));
         }
         if !joint.rest.is_finite() {
-            return Err(format!("joint {j} ({}) has a non-finite rest pose", joint.name));
+            return Err(format!(
+                "joint {j} ({}) has a non-finite rest pose",
+                joint.name
+            ));
         }
     }
     let m = &rig.mesh;
@@ -90,7 +97,7 @@ fn check_rig(rig: &HandRig, frames: &[(f64, HandPose)]) -> Result<(), String> {
                 m.weights.len()
             ));
         }
-        if m.indices.is_empty() || m.indices.len() % 3 != 0 {
+        if m.indices.is_empty() || !m.indices.len().is_multiple_of(3) {
             return Err(format!("skinned mesh has {} indices", m.indices.len()));
         }
         if m.indices.iter().any(|&i| i as usize >= v) {
@@ -116,7 +123,9 @@ fn check_rig(rig: &HandRig, frames: &[(f64, HandPose)]) -> Result<(), String> {
                 pose.rotations.len()
             ));
         }
-        if !t.is_finite() || !pose.wrist.is_finite() || !pose.rotations.iter().all(|q| q.is_finite())
+        if !t.is_finite()
+            || !pose.wrist.is_finite()
+            || !pose.rotations.iter().all(|q| q.is_finite())
         {
             return Err(format!("hand frame {k} has non-finite values"));
         }
@@ -150,7 +159,7 @@ struct Builder {
 impl Builder {
     /// Appends one tightly packed buffer view (4-byte aligned, as every component here is).
     fn view(&mut self, bytes: &[u8], target: Option<BufTarget>) -> Index<json::buffer::View> {
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         let offset = self.bin.len();
@@ -205,7 +214,11 @@ impl Builder {
         target: Option<BufTarget>,
         bounds: bool,
     ) -> Index<Accessor> {
-        let bytes: Vec<u8> = data.iter().flatten().flat_map(|x| x.to_le_bytes()).collect();
+        let bytes: Vec<u8> = data
+            .iter()
+            .flatten()
+            .flat_map(|x| x.to_le_bytes())
+            .collect();
         let minmax = bounds.then(|| {
             let mut lo = [f32::INFINITY; N];
             let mut hi = [f32::NEG_INFINITY; N];
@@ -217,13 +230,27 @@ impl Builder {
             }
             (lo.to_vec(), hi.to_vec())
         });
-        self.accessor(&bytes, data.len(), ComponentType::F32, type_, target, minmax)
+        self.accessor(
+            &bytes,
+            data.len(),
+            ComponentType::F32,
+            type_,
+            target,
+            minmax,
+        )
     }
 
     fn indices(&mut self, indices: &[u32]) -> Index<Accessor> {
         let bytes: Vec<u8> = indices.iter().flat_map(|i| i.to_le_bytes()).collect();
         let target = Some(BufTarget::ElementArrayBuffer);
-        self.accessor(&bytes, indices.len(), ComponentType::U32, Type::Scalar, target, None)
+        self.accessor(
+            &bytes,
+            indices.len(),
+            ComponentType::U32,
+            Type::Scalar,
+            target,
+            None,
+        )
     }
 }
 
@@ -257,7 +284,7 @@ fn vec3(v: glam::DVec3) -> [f32; 3] {
 fn build(
     rig: &HandRig,
     hand_frames: &[(f64, HandPose)],
-    objects: &[(String, &TriMesh, Vec<(f64, Pose)>)],
+    objects: &[ObjectTrack<'_>],
 ) -> Result<Vec<u8>, String> {
     let mut b = Builder {
         root: Root {
@@ -318,7 +345,9 @@ fn build(
             .filter(|&c| rig.joints[c].parent == Some(j))
             .map(joint_node)
             .collect();
-        let rotation = first.map_or(joint.rest.rotation, |p| joint.rest.rotation * p.rotations[j]);
+        let rotation = first.map_or(joint.rest.rotation, |p| {
+            joint.rest.rotation * p.rotations[j]
+        });
         b.root.push(Node {
             name: Some(joint.name.clone()),
             translation: Some(vec3(joint.rest.translation)),
@@ -337,10 +366,18 @@ fn build(
     if !hand_track.keys.is_empty() {
         let times: Vec<[f32; 1]> = hand_track.keys.iter().map(|k| [k.0]).collect();
         let input = b.floats(&times, Type::Scalar, None, true);
-        let tr: Vec<[f32; 3]> = hand_track.keys.iter().map(|k| vec3(k.1.wrist.translation)).collect();
+        let tr: Vec<[f32; 3]> = hand_track
+            .keys
+            .iter()
+            .map(|k| vec3(k.1.wrist.translation))
+            .collect();
         let out = b.floats(&tr, Type::Vec3, None, false);
         animate(hand_root, input, out, Property::Translation);
-        let rot: Vec<[f32; 4]> = hand_track.keys.iter().map(|k| quat(k.1.wrist.rotation)).collect();
+        let rot: Vec<[f32; 4]> = hand_track
+            .keys
+            .iter()
+            .map(|k| quat(k.1.wrist.rotation))
+            .collect();
         let out = b.floats(&rot, Type::Vec4, None, false);
         animate(hand_root, input, out, Property::Rotation);
         for (j, joint) in rig.joints.iter().enumerate() {
@@ -381,9 +418,20 @@ fn build(
             attributes.insert(Valid(json::mesh::Semantic::Normals), nrm);
         }
         let (joints, weights) = skin_influences(m.joints.as_slice(), &m.weights, rig.wrist as u16);
-        let jbytes: Vec<u8> = joints.iter().flatten().flat_map(|j| j.to_le_bytes()).collect();
+        let jbytes: Vec<u8> = joints
+            .iter()
+            .flatten()
+            .flat_map(|j| j.to_le_bytes())
+            .collect();
         let target = Some(BufTarget::ArrayBuffer);
-        let jnt = b.accessor(&jbytes, joints.len(), ComponentType::U16, Type::Vec4, target, None);
+        let jnt = b.accessor(
+            &jbytes,
+            joints.len(),
+            ComponentType::U16,
+            Type::Vec4,
+            target,
+            None,
+        );
         attributes.insert(Valid(json::mesh::Semantic::Joints(0)), jnt);
         let wgt = b.floats(&weights, Type::Vec4, target, false);
         attributes.insert(Valid(json::mesh::Semantic::Weights(0)), wgt);
@@ -443,7 +491,7 @@ fn build(
         nodes: scene_nodes,
     });
     b.root.scene = Some(scene);
-    while b.bin.len() % 4 != 0 {
+    while !b.bin.len().is_multiple_of(4) {
         b.bin.push(0);
     }
     b.root.push(json::Buffer {
@@ -499,7 +547,8 @@ fn rest_inverse_binds(rig: &HandRig) -> Vec<[f32; 16]> {
             for _ in 0..rig.joints.len() {
                 let Some(k) = at else { break };
                 let rest = &rig.joints[k].rest;
-                m = DMat4::from_rotation_translation(rest.rotation.normalize(), rest.translation) * m;
+                m = DMat4::from_rotation_translation(rest.rotation.normalize(), rest.translation)
+                    * m;
                 at = rig.joints[k].parent;
             }
             m.inverse().as_mat4().to_cols_array()
@@ -509,12 +558,19 @@ fn rest_inverse_binds(rig: &HandRig) -> Vec<[f32; 16]> {
 
 /// glTF requires unit normals; a degenerate normal is replaced by +z rather than failing.
 fn unit_normal(n: [f32; 3]) -> [f32; 3] {
-    glam::Vec3::from(n).try_normalize().unwrap_or(glam::Vec3::Z).to_array()
+    glam::Vec3::from(n)
+        .try_normalize()
+        .unwrap_or(glam::Vec3::Z)
+        .to_array()
 }
 
 /// Weights normalised to sum 1 and unused slots (weight 0) pointing at joint 0, as the
 /// validator requires; a vertex with no influence at all is bound to the wrist.
-fn skin_influences(joints: &[[u16; 4]], weights: &[[f32; 4]], wrist: u16) -> (Vec<[u16; 4]>, Vec<[f32; 4]>) {
+fn skin_influences(
+    joints: &[[u16; 4]],
+    weights: &[[f32; 4]],
+    wrist: u16,
+) -> (Vec<[u16; 4]>, Vec<[f32; 4]>) {
     joints
         .iter()
         .zip(weights)

@@ -270,7 +270,10 @@ fn sync_parent_dir(path: &Path) {
 
 fn validate_header(h: &TakeHeader) -> Result<(), String> {
     if h.fingers == 0 || h.fingers > MAX_FINGERS {
-        return Err(format!("fingers = {} (must be 1..={MAX_FINGERS})", h.fingers));
+        return Err(format!(
+            "fingers = {} (must be 1..={MAX_FINGERS})",
+            h.fingers
+        ));
     }
     if !(h.rate_hz.is_finite() && h.rate_hz > 0.0) {
         return Err(format!("rate_hz = {} (must be finite and > 0)", h.rate_hz));

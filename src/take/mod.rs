@@ -18,7 +18,7 @@ pub mod format;
 pub mod recorder;
 
 pub use export_csv::{DEFAULT_CSV_RATE_HZ, csv_columns, export_csv};
-pub use export_gltf::export_glb;
+pub use export_gltf::{ObjectTrack, export_glb};
 pub use format::{FORMAT_VERSION, MAGIC, Take, TakeOptions, TakeReader, TakeWriter};
 pub use recorder::{Recorder, RecorderStats};
 

@@ -44,9 +44,21 @@ impl Rng {
 pub fn header() -> TakeHeader {
     let mut h = TakeHeader::new("unit-test", "human", FINGERS, RATE_HZ);
     h.objects = vec![
-        TakeObject { name: "cube".into(), mass_kg: 0.1, fixed: false },
-        TakeObject { name: "mug handle".into(), mass_kg: 0.25, fixed: false },
-        TakeObject { name: "table".into(), mass_kg: 0.0, fixed: true },
+        TakeObject {
+            name: "cube".into(),
+            mass_kg: 0.1,
+            fixed: false,
+        },
+        TakeObject {
+            name: "mug handle".into(),
+            mass_kg: 0.25,
+            fixed: false,
+        },
+        TakeObject {
+            name: "table".into(),
+            mass_kg: 0.0,
+            fixed: true,
+        },
     ];
     h.notes = "synthetic".into();
     h.created_unix_s = 1_780_000_000.25;
@@ -57,9 +69,17 @@ pub fn header() -> TakeHeader {
 /// the pipeline's empty values in the unused array entries (which the format does not store).
 pub fn record(rng: &mut Rng, tick: u64) -> TickRecord {
     let n = FINGERS;
-    let mut theta = HandShape { n, fingers: [FingerShape::default(); MAX_FINGERS] };
+    let mut theta = HandShape {
+        n,
+        fingers: [FingerShape::default(); MAX_FINGERS],
+    };
     for f in &mut theta.fingers[..n] {
-        *f = FingerShape { sigma: rng.f(), rho: rng.f(), phi: rng.f(), z: rng.f() };
+        *f = FingerShape {
+            sigma: rng.f(),
+            rho: rng.f(),
+            phi: rng.f(),
+            z: rng.f(),
+        };
     }
     let mut reference = [Pose::IDENTITY; MAX_FINGERS];
     let mut compliant = [Pose::IDENTITY; MAX_FINGERS];
@@ -79,9 +99,17 @@ pub fn record(rng: &mut Rng, tick: u64) -> TickRecord {
                 sliding: rng.chance(0.3),
                 twisting: rng.chance(0.3),
             });
-            loads[i] = Some(ObjectLoad { object, force: rng.v(), torque: rng.v(), point: rng.v() });
+            loads[i] = Some(ObjectLoad {
+                object,
+                force: rng.v(),
+                torque: rng.v(),
+                point: rng.v(),
+            });
         }
-        wrenches[i] = Wrench { force: rng.v() * 5.0, torque: rng.v() * 0.01 };
+        wrenches[i] = Wrench {
+            force: rng.v() * 5.0,
+            torque: rng.v() * 0.01,
+        };
     }
     let held = match rng.u64() % 5 {
         0 => Some(Degeneracy::NonFinite),
@@ -103,10 +131,16 @@ pub fn record(rng: &mut Rng, tick: u64) -> TickRecord {
         },
         output: PipelineOutput {
             n,
-            grasper: Grasper { pose: rng.pose(), aperture: rng.f().abs() * 0.1, pointing: rng.v() },
+            grasper: Grasper {
+                pose: rng.pose(),
+                aperture: rng.f().abs() * 0.1,
+                pointing: rng.v(),
+            },
             held,
             theta,
-            adapted_object: rng.chance(0.5).then(|| (rng.u64() % OBJECTS as u64) as usize),
+            adapted_object: rng
+                .chance(0.5)
+                .then(|| (rng.u64() % OBJECTS as u64) as usize),
             confidence: rng.f().abs(),
             reference,
             compliant,
@@ -144,4 +178,64 @@ pub fn temp_path(name: &str) -> std::path::PathBuf {
 /// The human morphology's finger names, in θ order (what CSV column names use).
 pub fn finger_names() -> &'static [&'static str] {
     graspxr::grasp::shape::Morphology::Human.finger_names()
+}
+
+/// Tick `tick` of a plausible take: smooth motion, contacts held for long stretches, a
+/// static table, no adaptation. Random mantissas (as in [`record`]) are incompressible;
+/// this is what size measurements should use.
+pub fn smooth_record(tick: u64) -> TickRecord {
+    let t = tick as f64 / RATE_HZ;
+    let mut rng = Rng(1);
+    let mut r = record(&mut rng, tick);
+    let wave = |f: f64, p: f64| {
+        DVec3::new(
+            (t * f + p).sin(),
+            (t * f * 0.7 + p).cos(),
+            0.3 * (t * f * 1.3).sin(),
+        ) * 0.05
+    };
+    r.input = FingertipInput {
+        thumb: wave(2.0, 0.0),
+        index: wave(2.0, 1.0),
+        index_dir: None,
+    };
+    r.output.held = None;
+    r.output.adapted_object = None;
+    r.output.confidence = 0.0;
+    r.output.grasper.pose = Pose::new(DQuat::from_rotation_y(t), wave(1.0, 0.5));
+    for i in 0..FINGERS {
+        let p = Pose::new(DQuat::from_rotation_z(t + i as f64), wave(1.5, i as f64));
+        r.output.reference[i] = p;
+        r.output.compliant[i] = p;
+        let touching = (t * 0.5 + i as f64 * 0.1).fract() < 0.6;
+        r.output.contacts[i] = touching.then(|| ProxyContact {
+            object: 0,
+            normal: DVec3::Y,
+            point: p.translation,
+            depth: 1e-4 * (1.0 + (t * 7.0).sin()),
+            sliding: false,
+            twisting: false,
+        });
+        let f = if touching {
+            wave(3.0, i as f64) * 20.0
+        } else {
+            DVec3::ZERO
+        };
+        r.output.wrenches[i] = Wrench {
+            force: f,
+            torque: DVec3::ZERO,
+        };
+        r.output.loads[i] = touching.then(|| ObjectLoad {
+            object: 0,
+            force: -f,
+            torque: DVec3::ZERO,
+            point: p.translation,
+        });
+    }
+    r.output.device_forces = [wave(3.0, 0.0), wave(3.0, 2.0)];
+    r.applied_forces = r.output.device_forces;
+    r.objects[0] = Pose::new(DQuat::from_rotation_x(t * 0.3), wave(0.5, 0.0));
+    r.objects[1] = Pose::from_translation(DVec3::new(0.3, 0.0, 0.0));
+    r.objects[2] = Pose::IDENTITY;
+    r
 }
