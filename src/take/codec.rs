@@ -318,3 +318,75 @@ impl Dec<'_, '_> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn empty_record(n: usize, m: usize) -> TickRecord {
+        let shape = HandShape::from_fingers(&vec![FingerShape::default(); n]).unwrap();
+        TickRecord {
+            tick: 3,
+            time_s: 0.002,
+            input: FingertipInput {
+                thumb: DVec3::X,
+                index: DVec3::Y,
+                index_dir: None,
+            },
+            output: PipelineOutput {
+                n,
+                grasper: Grasper {
+                    pose: Pose::IDENTITY,
+                    aperture: 0.05,
+                    pointing: DVec3::NEG_Z,
+                },
+                held: None,
+                theta: shape,
+                adapted_object: None,
+                confidence: 0.0,
+                reference: [Pose::IDENTITY; MAX_FINGERS],
+                compliant: [Pose::IDENTITY; MAX_FINGERS],
+                contacts: [None; MAX_FINGERS],
+                wrenches: [Wrench::default(); MAX_FINGERS],
+                loads: [None; MAX_FINGERS],
+                device_forces: [DVec3::ZERO; 2],
+            },
+            applied_forces: [DVec3::ZERO; 2],
+            object_count: m,
+            objects: [Pose::IDENTITY; MAX_OBJECTS],
+        }
+    }
+
+    /// The size formula in docs/formats/take.md ("Frame encoding").
+    #[test]
+    fn frame_size_matches_the_documented_formula() {
+        for (n, m) in [(2, 0), (5, 3), (6, 16)] {
+            let mut out = Vec::new();
+            encode(&empty_record(n, m), &mut out);
+            assert_eq!(out.len(), 262 + 162 * n + 56 * m + 32 * n, "n {n} m {m}");
+            let mut slice = &out[..];
+            let back = decode(&mut slice).expect("decodes");
+            assert!(slice.is_empty());
+            assert_eq!(format!("{back:?}"), format!("{:?}", empty_record(n, m)));
+        }
+    }
+
+    #[test]
+    fn impossible_values_are_rejected_not_misread() {
+        let mut out = Vec::new();
+        encode(&empty_record(2, 1), &mut out);
+        let n_at = 8 + 8 + 24 + 24 + 1;
+        let held_at = n_at + 1 + 56 + 8 + 24;
+        for (at, value) in [(n_at, 7u8), (held_at, 4), (n_at - 1, 2)] {
+            let mut bad = out.clone();
+            bad[at] = value;
+            assert!(decode(&mut &bad[..]).is_none(), "byte {at} = {value}");
+        }
+        for cut in 0..out.len() {
+            assert!(decode(&mut &out[..cut]).is_none());
+        }
+        let mut r = empty_record(2, 1);
+        r.object_count = MAX_OBJECTS + 1;
+        assert!(check_record(&r).is_err());
+    }
+}
