@@ -31,6 +31,8 @@ const FLAG_END: u32 = 2;
 /// Headers are a few hundred bytes; a larger length field means a corrupt file, and
 /// refusing it avoids allocating whatever a flipped bit asks for.
 const MAX_HEADER_JSON: u32 = 1 << 20;
+/// Keeps a chunk's raw length (≤ ~2.5 kB per frame) well inside its u32 field.
+const MAX_CHUNK_FRAMES: usize = 1_000_000;
 
 /// How a [`TakeWriter`] cuts and stores chunks.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -101,16 +103,24 @@ impl TakeWriter {
             path: path.clone(),
             reason: format!("take header does not serialise: {e}"),
         })?;
+        let chunk_frames = match options.chunk_frames {
+            0 => (header.rate_hz.round() as usize).max(1),
+            n => n,
+        };
+        if chunk_frames > MAX_CHUNK_FRAMES {
+            return Err(TakeError::InvalidInput {
+                path,
+                reason: format!(
+                    "{chunk_frames} frames per chunk exceeds {MAX_CHUNK_FRAMES} (chunk lengths are u32); use a smaller chunk_frames or rate_hz"
+                ),
+            });
+        }
         let file = match OpenOptions::new().write(true).create_new(true).open(&path) {
             Ok(f) => f,
             Err(e) if e.kind() == ErrorKind::AlreadyExists => {
                 return Err(TakeError::Exists { path });
             }
             Err(source) => return Err(TakeError::Write { path, source }),
-        };
-        let chunk_frames = match options.chunk_frames {
-            0 => (header.rate_hz.round() as usize).max(1),
-            n => n,
         };
         let mut w = TakeWriter {
             file,
