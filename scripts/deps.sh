@@ -48,9 +48,8 @@ graspxr_ensure_rust() {
 graspxr_install_gltf_validator() {
     [ -d tools/node_modules/gltf-validator ] && return 0
     if ! command -v npm >/dev/null 2>&1; then
-        echo "graspxr: npm not found; install Node.js 20+ (e.g. sudo apt-get install -y nodejs npm)," >&2
-        echo "  then run: npm install --prefix tools" >&2
-        return 0
+        # Debian's Node.js runs the validator; install it like any other test package.
+        graspxr_install_packages nodejs npm
     fi
     echo "graspxr: installing the glTF validator (npm install --prefix tools)"
     npm install --prefix tools --no-audit --no-fund --loglevel=error

@@ -238,3 +238,59 @@ fn onset_spread(records: &[TickRecord], k: usize) -> f64 {
     let hi = times.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     hi - lo
 }
+
+/// A short human-readable summary for the terminal.
+pub fn human(s: &Summary) -> String {
+    use std::fmt::Write;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{} with the {} hand ({} fingers, adaptation {}): {:.1} s at {} Hz",
+        s.scene,
+        s.hand,
+        s.fingers,
+        if s.adaptation { "on" } else { "off" },
+        s.sim_seconds,
+        s.rate_hz
+    );
+    for o in &s.objects {
+        let _ = writeln!(
+            out,
+            "  {:<14} {:>5.0} g  {}  max height {:+.3} m  slip {:.2} mm",
+            o.name,
+            o.mass_kg * 1e3,
+            if o.lifted { "lifted " } else { "on table" },
+            o.max_height_m,
+            o.slip_mm
+        );
+    }
+    if let Some(h) = &s.hold {
+        let forces: Vec<String> = h
+            .finger_normal_force_n
+            .iter()
+            .map(|f| format!("{f:.2}"))
+            .collect();
+        let _ = writeln!(
+            out,
+            "  hold {:.2}–{:.2} s on {}: normal forces [{}] N, balance CV {:.2}, GF/LF {:.2}",
+            h.start_s,
+            h.end_s,
+            h.object,
+            forces.join(", "),
+            h.force_balance_cv,
+            h.grip_load_ratio
+        );
+    }
+    let _ = writeln!(
+        out,
+        "  contact onset spread {:.1} ms, deepest proxy penetration {:.4} mm, non-finite events {}",
+        s.contact_onset_spread_ms, s.max_penetration_mm, s.nonfinite_events
+    );
+    if let Some(f) = s.peak_contact_force_n {
+        let _ = writeln!(out, "  peak object contact force {f:.2} N");
+    }
+    for (k, p) in &s.outputs {
+        let _ = writeln!(out, "  {k:<8} {p}");
+    }
+    out
+}

@@ -229,3 +229,19 @@ impl<P: Physics> Drop for Tick<P> {
         self.device.zero_forces();
     }
 }
+
+/// The rapier world is the loop's physics (object indices as in the scene, ground first).
+impl Physics for crate::sim::World {
+    fn object_count(&self) -> usize {
+        self.objects().len()
+    }
+    fn pose(&self, i: usize) -> Pose {
+        crate::sim::World::pose(self, i)
+    }
+    fn apply_load(&mut self, i: usize, force: DVec3, torque: DVec3, point: DVec3) {
+        crate::sim::World::apply_load(self, i, force, torque, point);
+    }
+    fn step(&mut self, dt: f64) {
+        crate::sim::World::step(self, dt);
+    }
+}

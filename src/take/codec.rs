@@ -52,6 +52,7 @@ pub(crate) fn encode(r: &TickRecord, out: &mut Vec<u8>) {
     let mut w = Enc(out);
     w.u64(r.tick);
     w.f64(r.time_s);
+    w.u32(u32::from(r.phase));
     w.vec(r.input.thumb);
     w.vec(r.input.index);
     w.opt_vec(r.input.index_dir);
@@ -121,6 +122,7 @@ pub(crate) fn decode(buf: &mut &[u8]) -> Option<TickRecord> {
     let mut d = Dec(buf);
     let tick = d.u64()?;
     let time_s = d.f64()?;
+    let phase = u16::try_from(d.u32()?).ok()?;
     let input = FingertipInput {
         thumb: d.vec()?,
         index: d.vec()?,
@@ -199,6 +201,7 @@ pub(crate) fn decode(buf: &mut &[u8]) -> Option<TickRecord> {
     Some(TickRecord {
         tick,
         time_s,
+        phase,
         input,
         output: PipelineOutput {
             n,
@@ -328,6 +331,7 @@ mod tests {
         TickRecord {
             tick: 3,
             time_s: 0.002,
+            phase: 3,
             input: FingertipInput {
                 thumb: DVec3::X,
                 index: DVec3::Y,
@@ -363,7 +367,7 @@ mod tests {
         for (n, m) in [(2, 0), (5, 3), (6, 16)] {
             let mut out = Vec::new();
             encode(&empty_record(n, m), &mut out);
-            assert_eq!(out.len(), 262 + 162 * n + 56 * m + 32 * n, "n {n} m {m}");
+            assert_eq!(out.len(), 266 + 162 * n + 56 * m + 32 * n, "n {n} m {m}");
             let mut slice = &out[..];
             let back = decode(&mut slice).expect("decodes");
             assert!(slice.is_empty());
@@ -375,7 +379,7 @@ mod tests {
     fn impossible_values_are_rejected_not_misread() {
         let mut out = Vec::new();
         encode(&empty_record(2, 1), &mut out);
-        let n_at = 8 + 8 + 24 + 24 + 1;
+        let n_at = 8 + 8 + 4 + 24 + 24 + 1;
         let held_at = n_at + 1 + 56 + 8 + 24;
         for (at, value) in [(n_at, 7u8), (held_at, 4), (n_at - 1, 2)] {
             let mut bad = out.clone();

@@ -124,6 +124,7 @@ pub fn record(rng: &mut Rng, tick: u64) -> TickRecord {
     TickRecord {
         tick,
         time_s: tick as f64 / RATE_HZ,
+        phase: (tick / 1000) as u16,
         input: FingertipInput {
             thumb: rng.v(),
             index: rng.v(),

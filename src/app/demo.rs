@@ -1,0 +1,385 @@
+//! `graspxr demo`: a scripted animator performs the scene's task with a full hand, at haptic
+//! rate, and leaves a take, its glTF animation, force data and a summary.
+//!
+//! Offline by default (simulated time, deterministic, as fast as the CPU allows); with
+//! `realtime` the same tick runs on the real-time thread while the recorder thread drains
+//! the ring into the take, exactly as a live session with hardware would.
+
+use super::script::{self, Plan};
+use super::summary::{ObjectInfo, Summary, SummaryContext, summarize};
+use crate::device::sim::{OperatorParams, ScriptedOperator};
+use crate::grasp::adapt::{Gpr, Hyper, SampleSet};
+use crate::grasp::pipeline::{Pipeline, PipelineConfig};
+use crate::grasp::proxy::SurfaceFriction;
+use crate::grasp::shape::Morphology;
+use crate::hand::ik::{IkSolver, WristMode};
+use crate::hand::rig::{HandPose, HandRig};
+use crate::math::Pose;
+use crate::record::TickRecord;
+use crate::rt::runner::{self, RtConfig};
+use crate::rt::tick::{Tick, TickConfig};
+use crate::sim::{BodyKind, Scene, World};
+use crate::take::format::{Take, TakeWriter};
+use crate::take::recorder::Recorder;
+use crate::take::{TakeHeader, TakeObject};
+use std::path::{Path, PathBuf};
+
+/// Options of `graspxr demo`.
+#[derive(Clone, Debug)]
+pub struct DemoOptions {
+    pub scene: PathBuf,
+    pub hand: Option<Morphology>,
+    pub adapt: bool,
+    pub realtime: bool,
+    pub out: PathBuf,
+    pub rate_hz: f64,
+    pub haptics: bool,
+    /// Print progress lines (phase changes) to stderr.
+    pub progress: bool,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum DemoError {
+    #[error(transparent)]
+    Scene(#[from] crate::sim::SceneError),
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+    #[error(transparent)]
+    Plan(#[from] script::PlanError),
+    #[error(transparent)]
+    Take(#[from] crate::take::TakeError),
+    #[error(transparent)]
+    Tick(#[from] crate::rt::tick::TickError),
+    #[error(transparent)]
+    Rt(#[from] crate::rt::runner::RtError),
+    #[error(transparent)]
+    Adapt(#[from] crate::grasp::adapt::AdaptError),
+    #[error("{scene}: declares hands [{declared}], not `{asked}`; pick one of those with --hand")]
+    Hand {
+        scene: String,
+        declared: String,
+        asked: String,
+    },
+    #[error("{path}: {why}")]
+    Io { path: String, why: String },
+}
+
+/// What a demo run produced.
+pub struct DemoReport {
+    pub summary: Summary,
+    pub summary_path: PathBuf,
+}
+
+/// Everything needed to run one trial, built fresh per trial.
+struct Trial {
+    tick: Tick<World>,
+    plan: Plan,
+}
+
+fn build_trial(scene: &Scene, hand: Morphology, opts: &DemoOptions) -> Result<Trial, DemoError> {
+    let world = World::new(scene)?;
+    let shape = hand.default_shape();
+    let mut config = PipelineConfig::new(shape);
+    config.adaptation = opts.adapt;
+    let mut pipeline = Pipeline::new(config);
+    for (i, o) in world.objects().iter().enumerate() {
+        pipeline.add_object_with_friction(
+            o.bvh.clone(),
+            world.pose(i),
+            Some(SurfaceFriction {
+                mu_static: o.friction.static_mu,
+                mu_dynamic: o.friction.dynamic_mu,
+                torsion: o.friction.torsional,
+            }),
+        );
+    }
+    let plan = script::plan(scene, &world, &shape)?;
+    let params = OperatorParams {
+        scale: config.grasper.scale,
+        ..OperatorParams::default()
+    };
+    let mut operator = ScriptedOperator::new(
+        params,
+        plan.script.clone(),
+        plan.start_centre,
+        plan.start_aperture,
+    );
+    operator.set_feedback(opts.haptics);
+    let tick = Tick::new(
+        pipeline,
+        world,
+        Box::new(operator),
+        TickConfig {
+            haptics: opts.haptics,
+            ..TickConfig::default()
+        },
+    )?;
+    Ok(Trial { tick, plan })
+}
+
+/// The lift trial as `bench --loop` runs it.
+pub fn build_trial_for_bench(
+    scene: &Scene,
+    hand: Morphology,
+    opts: &DemoOptions,
+) -> Result<Tick<World>, DemoError> {
+    Ok(build_trial(scene, hand, opts)?.tick)
+}
+
+fn header(scene: &Scene, hand: Morphology, world: &World, rate_hz: f64) -> TakeHeader {
+    let mut h = TakeHeader::new(&scene.name, hand.name(), hand.fingers(), rate_hz);
+    h.objects = world
+        .objects()
+        .iter()
+        .map(|o| TakeObject {
+            name: o.name.clone(),
+            mass_kg: o.mass_kg,
+            fixed: o.body == BodyKind::Fixed,
+        })
+        .collect();
+    h
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> DemoError {
+    DemoError::Io {
+        path: path.display().to_string(),
+        why: e.to_string(),
+    }
+}
+
+/// Runs the demo and writes its outputs.
+pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
+    let scene = Scene::load(&opts.scene)?;
+    let hand = opts.hand.unwrap_or_else(|| scene.default_hand());
+    if !scene.hands.contains(&hand) {
+        return Err(DemoError::Hand {
+            scene: scene.source.display().to_string(),
+            declared: scene.hands.iter().map(|h| h.name()).collect::<Vec<_>>().join(", "),
+            asked: hand.name().to_string(),
+        });
+    }
+    std::fs::create_dir_all(&opts.out).map_err(|e| io_err(&opts.out, e))?;
+    let dt = 1.0 / opts.rate_hz;
+
+    // Adaptation (§5): a first, unrecorded trial supplies the shaping sample the recorded
+    // trial is shaped by, the way an animator adds a sample after a good grasp.
+    let mut model = None;
+    if opts.adapt {
+        let mut trial = build_trial(&scene, hand, opts)?;
+        let target = trial.plan.targets[0];
+        let mut samples = Vec::new();
+        let max_ticks = (trial_seconds(&trial) * opts.rate_hz) as u64;
+        let mut last_sample_t = f64::NEG_INFINITY;
+        for _ in 0..max_ticks {
+            if trial.tick.device().finished() {
+                break;
+            }
+            let r = *trial.tick.step(dt);
+            let holding = r.output.contacts[..r.output.n]
+                .iter()
+                .filter(|c| c.is_some_and(|c| c.object == target))
+                .count()
+                == r.output.n;
+            if holding && r.time_s - last_sample_t > 0.25 {
+                if let Ok((_, s)) = trial.tick.pipeline.shaping_sample(Some(target)) {
+                    samples.push(s);
+                    last_sample_t = r.time_s;
+                }
+            }
+        }
+        let shape = hand.default_shape();
+        let name = trial.tick.physics.objects()[target].name.clone();
+        let mut set = SampleSet::new(name.clone(), hand.name(), shape, Hyper::default());
+        set.samples = samples;
+        let path = opts.out.join(format!("samples-{name}.json"));
+        set.save(&path)?;
+        if !set.samples.is_empty() {
+            model = Some((target, Gpr::from_set(&set)?));
+        }
+        if opts.progress {
+            eprintln!("adapt: {} shaping samples of {name} → {}", set.samples.len(), path.display());
+        }
+    }
+
+    let mut trial = build_trial(&scene, hand, opts)?;
+    if let Some((target, gpr)) = model {
+        trial.tick.pipeline.set_model(target, Some(gpr));
+    }
+    let take_path = opts.out.join("take.gxtake");
+    let header = header(&scene, hand, &trial.tick.physics, opts.rate_hz);
+    let max_ticks = (trial_seconds(&trial) * opts.rate_hz) as u64;
+    let contact_pair = trial.plan.contact_pair;
+    let mut peak_contact: Option<f64> = None;
+
+    let (records, counters) = if opts.realtime {
+        let config = RtConfig {
+            rate_hz: opts.rate_hz,
+            max_seconds: Some(trial_seconds(&trial)),
+            ..RtConfig::default()
+        };
+        let Trial { tick, .. } = trial;
+        let mut handle = runner::spawn(tick, config)?;
+        if opts.progress {
+            eprintln!("realtime loop at {} Hz ({:?})", opts.rate_hz, handle.priority);
+        }
+        // The recorder consumes the RT ring; we keep a copy of what it wrote by reading the
+        // take back afterwards.
+        let records_rx = std::mem::replace(&mut handle.records, rtrb::RingBuffer::new(1).1);
+        let recorder = Recorder::spawn(&take_path, header.clone(), records_rx)?;
+        let finished = handle.join()?;
+        recorder.stop()?;
+        let take = Take::open(&take_path)?;
+        (take.frames, finished.tick.counters())
+    } else {
+        let mut writer = TakeWriter::create(&take_path, &header)?;
+        let mut records: Vec<TickRecord> = Vec::with_capacity(max_ticks as usize);
+        let mut last_label = String::new();
+        let mut write_err = None;
+        for _ in 0..max_ticks {
+            if trial.tick.device().finished() {
+                break;
+            }
+            let r = *trial.tick.step(dt);
+            if let Some((a, b)) = contact_pair.filter(|(a, b)| a != b) {
+                let f = trial.tick.physics.contact_force_between(a, b);
+                peak_contact = Some(peak_contact.unwrap_or(0.0).max(f));
+            }
+            if let Err(e) = writer.append(&r) {
+                write_err = Some(e);
+                break;
+            }
+            records.push(r);
+            let label = trial.tick.device().phase_label();
+            if opts.progress && label != last_label {
+                eprintln!("  {:6.2} s  {label}", r.time_s);
+                last_label = label.to_string();
+            }
+        }
+        if let Some(e) = write_err {
+            return Err(e.into());
+        }
+        writer.finish()?;
+        (records, trial.tick.counters())
+    };
+
+    // Phase windows come from the operator's step index recorded in every tick.
+    let world = World::new(&scene)?;
+    let objects: Vec<ObjectInfo> = world
+        .objects()
+        .iter()
+        .map(|o| ObjectInfo {
+            name: o.name.clone(),
+            mass_kg: o.mass_kg,
+            dynamic: o.body == BodyKind::Dynamic,
+            bvh: o.bvh.clone(),
+        })
+        .collect();
+    let plan = script::plan(&scene, &world, &hand.default_shape())?;
+    let hold_window = phase_window(&records, &plan, "hold");
+    let ctx = SummaryContext {
+        scene: &scene.name,
+        hand: hand.name(),
+        adaptation: opts.adapt,
+        rate_hz: opts.rate_hz,
+        objects: &objects,
+        targets: &plan.targets,
+        hold_window,
+        proxy_radius: crate::grasp::proxy::ProxyParams::default().radius,
+        nonfinite_events: counters.nonfinite_events,
+        gravity: -scene.gravity.y,
+    };
+    let mut summary = summarize(&records, &ctx);
+    summary.peak_contact_force_n = peak_contact;
+
+    // Exports: glTF animation of the IK'd hand and the objects, CSV at the study rate.
+    let take = Take::open(&take_path)?;
+    let glb = opts.out.join("take.glb");
+    export_animation(&take, hand, &world, &glb)?;
+    let csv = opts.out.join("forces.csv");
+    crate::take::export_csv::export_csv(&take, &csv, 100.0)?;
+
+    let summary_path = opts.out.join("summary.json");
+    for (k, p) in [("take", &take_path), ("glb", &glb), ("csv", &csv), ("summary", &summary_path)] {
+        summary.outputs.insert(k.to_string(), p.display().to_string());
+    }
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| io_err(&summary_path, e))?;
+    std::fs::write(&summary_path, json).map_err(|e| io_err(&summary_path, e))?;
+    Ok(DemoReport {
+        summary,
+        summary_path,
+    })
+}
+
+/// Upper bound on a trial's length: the script with every closed-loop step at its timeout.
+fn trial_seconds(trial: &Trial) -> f64 {
+    let op = ScriptedOperator::new(
+        OperatorParams::default(),
+        trial.plan.script.clone(),
+        trial.plan.start_centre,
+        trial.plan.start_aperture,
+    );
+    op.max_duration() + 0.5
+}
+
+/// Time span of the first script step whose label starts with `prefix`.
+fn phase_window(records: &[TickRecord], plan: &Plan, prefix: &str) -> Option<(f64, f64)> {
+    let step = plan
+        .script
+        .steps
+        .iter()
+        .position(|(l, _)| l.starts_with(prefix))? as u16;
+    let mut span = None;
+    for r in records.iter().filter(|r| r.phase == step) {
+        span = Some(span.map_or((r.time_s, r.time_s), |(a, _): (f64, f64)| (a, r.time_s)));
+    }
+    span
+}
+
+/// IK per exported frame (60 fps) and the glTF export of hand and objects.
+pub fn export_animation(
+    take: &Take,
+    hand: Morphology,
+    world: &World,
+    path: &Path,
+) -> Result<(), DemoError> {
+    let rig = HandRig::procedural(hand);
+    let frames = hand_frames(take, &rig, 60.0);
+    let tracks: Vec<(String, &crate::geom::TriMesh, Vec<(f64, Pose)>)> = world
+        .objects()
+        .iter()
+        .enumerate()
+        .map(|(i, o)| {
+            let poses = sample(take, 60.0)
+                .map(|r| (r.time_s, r.objects[i]))
+                .collect();
+            (o.name.clone(), o.bvh.mesh(), poses)
+        })
+        .collect();
+    crate::take::export_gltf::export_glb(path, &rig, &frames, &tracks)?;
+    Ok(())
+}
+
+/// Records at `fps` (nearest previous tick).
+fn sample(take: &Take, fps: f64) -> impl Iterator<Item = &TickRecord> {
+    let mut next = 0.0;
+    take.frames.iter().filter(move |r| {
+        if r.time_s + 1e-9 >= next {
+            next += 1.0 / fps;
+            true
+        } else {
+            false
+        }
+    })
+}
+
+/// The hand pose q (§4.5) for each exported frame, from the compliant fingertips.
+pub fn hand_frames(take: &Take, rig: &HandRig, fps: f64) -> Vec<(f64, HandPose)> {
+    let mut ik = IkSolver::new(rig);
+    sample(take, fps)
+        .map(|r| {
+            let out = &r.output;
+            let result = ik.solve(rig, &out.grasper.pose, &out.compliant[..out.n], WristMode::Fixed);
+            (r.time_s, result.pose)
+        })
+        .collect()
+}

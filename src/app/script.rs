@@ -1,0 +1,313 @@
+//! Turns a scene's task (§6.2 Tasks 1–4) into a script for the simulated operator, from the
+//! objects' actual positions and sizes, the way an animator would plan the motion: come in
+//! above the target with the hand open, descend, close until the grip feels firm (force
+//! feedback, §4.4), lift, hold, put it back, let go.
+
+use crate::device::sim::{Script, Step};
+use crate::grasp::HandShape;
+use crate::sim::{Scene, TaskKind, World};
+use glam::DVec3;
+
+/// A planned trial: the script, where the operator starts, and the labels whose time span
+/// is the hold (for summaries).
+pub struct Plan {
+    pub script: Script,
+    /// Horizontal direction the thumb and index are separated along (the grasp axis e1 at
+    /// rest): across the target's narrowest width at the grasp point.
+    pub grasp_axis: DVec3,
+    pub start_centre: DVec3,
+    pub start_aperture: f64,
+    /// Object indices the task acts on (first = grasp metrics), and the platform/surface.
+    pub targets: Vec<usize>,
+    pub contact_pair: Option<(usize, usize)>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    #[error("{scene}: task target `{name}` is not an object of the scene; fix the task's targets")]
+    MissingObject { scene: String, name: String },
+    #[error("{scene}: the task has no target to act on; list one in [task] targets")]
+    NoTarget { scene: String },
+}
+
+/// Workspace scale of the default grasper (eq 4); the operator moves 1/s of the grasper.
+const OPEN_MARGIN_M: f64 = 0.035;
+
+/// Aperture r that puts the fingertip circle (radius σ̄·r, eq 5) at `radius`.
+fn aperture_for_radius(shape: &HandShape, radius: f64) -> f64 {
+    let sigma = shape.fingers().iter().map(|f| f.sigma).sum::<f64>() / shape.n.max(1) as f64;
+    radius / sigma.max(0.1)
+}
+
+pub fn plan(scene: &Scene, world: &World, shape: &HandShape) -> Result<Plan, PlanError> {
+    let find = |name: &str| {
+        world
+            .index_of(name)
+            .ok_or_else(|| PlanError::MissingObject {
+                scene: scene.source.display().to_string(),
+                name: name.to_string(),
+            })
+    };
+    let targets: Vec<usize> = scene
+        .task
+        .targets
+        .iter()
+        .map(|n| find(n))
+        .collect::<Result<_, _>>()?;
+    let task = &scene.task;
+    let first = match (targets.first(), task.kind) {
+        (Some(&k), _) => k,
+        (None, TaskKind::Scratch) => task.surface.as_deref().map(find).transpose()?.unwrap_or(0),
+        (None, _) => {
+            return Err(PlanError::NoTarget {
+                scene: scene.source.display().to_string(),
+            });
+        }
+    };
+    let mut script = Script::default();
+    let extent = |k: usize| world.objects()[k].bvh.bounds();
+    let g = -scene.gravity.y;
+    let grasp_point = |k: usize| {
+        let (lo, hi) = extent(k);
+        let com = world.center_of_mass(k);
+        let pose = world.pose(k);
+        // Height: a little above the middle of the object's world-space extent.
+        let corners = (0..8).map(|i| {
+            pose.transform_point(DVec3::new(
+                if i & 1 == 0 { lo.x } else { hi.x },
+                if i & 2 == 0 { lo.y } else { hi.y },
+                if i & 4 == 0 { lo.z } else { hi.z },
+            ))
+        });
+        let (ymin, ymax) = corners.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| {
+            (a.min(c.y), b.max(c.y))
+        });
+        (
+            DVec3::new(com.x, ymin + 0.55 * (ymax - ymin), com.z),
+            ymax - ymin,
+        )
+    };
+    // The narrowest horizontal width through the grasp point: what the hand closes across.
+    let narrowest = |k: usize, at: DVec3| -> (DVec3, f64) {
+        (0..12)
+            .map(|i| {
+                let a = std::f64::consts::PI * i as f64 / 12.0;
+                let axis = DVec3::new(a.cos(), 0.0, a.sin());
+                (axis, width_along(world, k, at, axis))
+            })
+            .fold((DVec3::X, f64::INFINITY), |best, c| {
+                if c.1 < best.1 { c } else { best }
+            })
+    };
+    let (first_point, _) = grasp_point(first);
+    let (grasp_axis, first_width) = narrowest(first, first_point);
+    let start_centre = first_point + DVec3::new(0.0, 0.15, 0.0) - grasp_axis.cross(DVec3::Y) * 0.06;
+    let start_aperture = aperture_for_radius(shape, 0.5 * first_width.min(0.3) + OPEN_MARGIN_M);
+    let mut contact_pair = None;
+
+    match task.kind {
+        TaskKind::Lift | TaskKind::Tap => {
+            for (trial, &k) in targets.iter().enumerate() {
+                let (grasp, height) = grasp_point(k);
+                let width = width_along(world, k, grasp, grasp_axis);
+                let open = aperture_for_radius(shape, 0.5 * width.min(0.3) + OPEN_MARGIN_M);
+                let above = grasp + DVec3::Y * (0.5 * height + 0.06);
+                let mass = world.objects()[k].mass_kg;
+                let mu = world.objects()[k].friction.static_mu.max(0.2);
+                // Felt squeeze target: enough normal force for μ to carry the weight twice
+                // over, plus a floor for light objects (§6.2 Task 1: GF scales with LF).
+                let grip_n = 1.5 + 2.2 * mass * g / mu;
+                let label = |s: &str| format!("{s}-{}", trial + 1);
+                script
+                    .push(
+                        &label("reach"),
+                        Step::MoveTo {
+                            centre: above,
+                            aperture: open,
+                            duration: 1.0,
+                        },
+                    )
+                    .push(
+                        &label("descend"),
+                        Step::MoveTo {
+                            centre: grasp,
+                            aperture: open,
+                            duration: 0.8,
+                        },
+                    )
+                    .push(
+                        &label("close"),
+                        Step::Close {
+                            grip_n,
+                            speed: 0.05,
+                            timeout: 2.5,
+                        },
+                    )
+                    .push(&label("settle"), Step::Hold { duration: 0.3 });
+                let lifted = grasp + DVec3::Y * (task.lift_height_m + 0.03);
+                if task.kind == TaskKind::Lift {
+                    script
+                        .push(
+                            &label("lift"),
+                            Step::MoveTo {
+                                centre: lifted,
+                                aperture: open,
+                                duration: 1.2,
+                            },
+                        )
+                        .push(
+                            &label("hold"),
+                            Step::Hold {
+                                duration: task.hold_s + 0.2,
+                            },
+                        );
+                } else {
+                    let platform = task.platform.as_deref().map(find).transpose()?.unwrap_or(0);
+                    contact_pair = Some((k, platform));
+                    let p = world.pose(platform).translation;
+                    let (_, phi) = extent(platform);
+                    let over = DVec3::new(p.x, p.y + phi.y + height + 0.05, p.z);
+                    script
+                        .push(
+                            &label("lift"),
+                            Step::MoveTo {
+                                centre: grasp + DVec3::Y * 0.06,
+                                aperture: open,
+                                duration: 0.8,
+                            },
+                        )
+                        .push(
+                            &label("carry"),
+                            Step::MoveTo {
+                                centre: over,
+                                aperture: open,
+                                duration: 1.0,
+                            },
+                        )
+                        .push(
+                            &label("tap"),
+                            Step::Press {
+                                direction: DVec3::NEG_Y,
+                                force_n: 2.0 + mass * g * 2.5,
+                                speed: 0.1,
+                                timeout: 1.5,
+                            },
+                        )
+                        .push(
+                            &label("hold"),
+                            Step::Hold {
+                                duration: task.hold_s.min(0.3),
+                            },
+                        )
+                        .push(
+                            &label("return"),
+                            Step::MoveTo {
+                                centre: grasp + DVec3::Y * 0.06,
+                                aperture: open,
+                                duration: 1.0,
+                            },
+                        );
+                }
+                script
+                    .push(
+                        &label("place"),
+                        Step::MoveTo {
+                            centre: grasp + DVec3::Y * 0.004,
+                            aperture: open,
+                            duration: 1.2,
+                        },
+                    )
+                    .push(
+                        &label("release"),
+                        Step::Release {
+                            aperture: open,
+                            duration: 0.5,
+                        },
+                    )
+                    .push(
+                        &label("retreat"),
+                        Step::MoveTo {
+                            centre: above,
+                            aperture: open,
+                            duration: 0.6,
+                        },
+                    );
+            }
+        }
+        TaskKind::Scratch => {
+            let surface = first;
+            contact_pair = Some((surface, surface));
+            let s = world.pose(surface).translation;
+            let (_, hi) = extent(surface);
+            let top = s.y + hi.y;
+            let open = aperture_for_radius(shape, 0.02);
+            let start = DVec3::new(s.x - 0.04, top + 0.05, s.z);
+            script
+                .push(
+                    "reach",
+                    Step::MoveTo {
+                        centre: start,
+                        aperture: open,
+                        duration: 1.0,
+                    },
+                )
+                .push(
+                    "touch",
+                    Step::Press {
+                        direction: DVec3::NEG_Y,
+                        force_n: 0.3,
+                        speed: 0.03,
+                        timeout: 3.0,
+                    },
+                )
+                .push(
+                    "hold",
+                    Step::Slide {
+                        delta: DVec3::X * 0.08,
+                        normal: DVec3::Y,
+                        force_n: 0.3,
+                        duration: task.hold_s.max(1.0) + 0.5,
+                    },
+                )
+                .push(
+                    "retreat",
+                    Step::MoveTo {
+                        centre: start + DVec3::X * 0.08,
+                        aperture: open,
+                        duration: 0.6,
+                    },
+                );
+        }
+    }
+    Ok(Plan {
+        script,
+        grasp_axis,
+        start_centre,
+        start_aperture,
+        targets,
+        contact_pair,
+    })
+}
+
+/// Width of object `k` along `axis` through the world point `at`: the distance between the
+/// surfaces a thin ray meets coming in from either side (the bounding box if a ray misses).
+fn width_along(world: &World, k: usize, at: DVec3, axis: DVec3) -> f64 {
+    let o = &world.objects()[k];
+    let pose = world.pose(k);
+    let local_at = pose.inverse_transform_point(at);
+    let local_axis = pose.inverse_transform_vector(axis);
+    let reach = 1.0;
+    let hit = |dir: DVec3| {
+        let from = local_at + dir * reach;
+        o.bvh
+            .sweep_sphere(from, -dir * reach, 1e-9)
+            .map(|h| from - dir * (reach * h.t))
+    };
+    match (hit(local_axis), hit(-local_axis)) {
+        (Some(a), Some(b)) => (a - b).dot(local_axis).abs(),
+        _ => {
+            let (lo, hi) = o.bvh.bounds();
+            (hi - lo).length()
+        }
+    }
+}
