@@ -114,14 +114,19 @@ fn webxr_names(finger: &str, with_intermediate: bool) -> Vec<String> {
 }
 
 /// Human right hand (finger order of `Morphology::Human`), WebXR joint names: 25 joints.
-fn human() -> (Pose, Vec<FingerSpec>) {
+/// The human wrist pose in g (module docs); imported skins start from it too.
+pub fn human_wrist_offset() -> Pose {
     let (s, c) = HUMAN_TILT.sin_cos();
     let axes = DMat3::from_cols(
         DVec3::NEG_Y,
         DVec3::new(-s, 0.0, c),
         DVec3::new(-c, 0.0, -s),
     );
-    let wrist = Pose::from_frame(axes, DVec3::new(0.045, 0.0, 0.11));
+    Pose::from_frame(axes, DVec3::new(0.045, 0.0, 0.11))
+}
+
+fn human() -> (Pose, Vec<FingerSpec>) {
+    let wrist = human_wrist_offset();
     let mcp = |spread| JointLimits::flex_spread(-0.9, 1.2, spread);
     let finger = |name: &str, carpal: [f64; 3], base: [f64; 3], l: [f64; 3], r, spread| {
         FingerSpec {
