@@ -80,11 +80,10 @@ fn fingertips_reach_reference_tips_within_1mm() {
                 let tips = targets(m, g, r);
                 let res = ik.solve(&rig, &g, &tips[..n], WristMode::Fixed);
                 assert_within_limits(&rig, &res.pose);
-                for f in 0..n {
+                for (f, tip) in tips.iter().take(n).enumerate() {
                     let e = res.tip_error_m[f];
-                    let direct = (rig.fingertip_world(&res.pose, f).translation
-                        - tips[f].translation)
-                        .length();
+                    let direct =
+                        (rig.fingertip_world(&res.pose, f).translation - tip.translation).length();
                     assert!((e - direct).abs() < 1e-9, "reported {e} vs {direct}");
                     assert!(e <= 1e-3, "{m} finger {f} aperture {r}: error {e}");
                     worst = worst.max(e);
@@ -97,4 +96,146 @@ fn fingertips_reach_reference_tips_within_1mm() {
             worst * 1e3
         );
     }
+}
+
+#[test]
+fn unreachable_targets_stay_finite_and_report_error() {
+    for m in Morphology::ALL {
+        let rig = HandRig::procedural(m);
+        let n = m.fingers();
+        let g = Pose::from_translation(DVec3::new(0.0, 1.0, 0.0));
+        let mut tips = targets(m, g, 0.06);
+        for t in tips.iter_mut().take(n) {
+            t.translation += DVec3::new(2.0, 0.0, 0.0);
+        }
+        for mode in [WristMode::Fixed, WristMode::Free] {
+            let mut ik = IkSolver::new(&rig);
+            let res = ik.solve(&rig, &g, &tips[..n], mode);
+            assert!(res.pose.wrist.is_finite());
+            assert!(res.pose.rotations.iter().all(|q| q.is_finite()));
+            assert_within_limits(&rig, &res.pose);
+            for f in 0..n {
+                assert!(
+                    res.tip_error_m[f].is_finite() && res.tip_error_m[f] > 1.5,
+                    "{m} {mode:?}"
+                );
+            }
+        }
+        // Non-finite targets are held and reported as infinite error, not NaN.
+        let mut ik = IkSolver::new(&rig);
+        let mut bad = targets(m, g, 0.06);
+        bad[0].translation.x = f64::NAN;
+        let res = ik.solve(&rig, &g, &bad[..n], WristMode::Free);
+        assert!(res.tip_error_m[0].is_infinite() && res.tip_error_m[1] < 1e-3);
+        assert!(res.pose.angles.iter().all(|a| a.is_finite()));
+    }
+}
+
+#[test]
+fn smooth_target_path_gives_smooth_joint_angles() {
+    for m in Morphology::ALL {
+        let rig = HandRig::procedural(m);
+        let n = m.fingers();
+        let mut ik = IkSolver::new(&rig);
+        let mut prev: Option<HandPose> = None;
+        let mut prev_tips: Option<[Pose; MAX_FINGERS]> = None;
+        let mut worst = 0.0f64;
+        for k in 0..200 {
+            let t = k as f64 / 199.0;
+            // Grasper sweeps 10 cm and turns 0.6 rad while the aperture opens from 3 to 10 cm.
+            let g = Pose::new(
+                DQuat::from_rotation_y(0.6 * t) * DQuat::from_rotation_x(0.3),
+                DVec3::new(0.1 * t, 1.0, 0.02 * (6.0 * t).sin()),
+            );
+            let tips = targets(m, g, 0.03 + 0.07 * t);
+            if let Some(p) = prev_tips {
+                for f in 0..n {
+                    assert!((tips[f].translation - p[f].translation).length() < 2e-3);
+                }
+            }
+            let res = ik.solve(&rig, &g, &tips[..n], WristMode::Fixed);
+            assert!(
+                res.tip_error_m[..n].iter().all(|&e| e <= 1e-3),
+                "{m} frame {k}"
+            );
+            if let Some(p) = &prev {
+                for (a, b) in res.pose.angles.iter().zip(&p.angles) {
+                    worst = worst.max((*a - *b).abs().max_element());
+                }
+            }
+            prev = Some(res.pose);
+            prev_tips = Some(tips);
+        }
+        println!("{m}: max per-frame joint change {worst:.4} rad");
+        assert!(worst < 0.2, "{m}: {worst}");
+    }
+}
+
+#[test]
+fn free_wrist_never_worse_and_reaches_further() {
+    let mut rng = Rng(0xfeed_beef);
+    for m in Morphology::ALL {
+        let rig = HandRig::procedural(m);
+        let n = m.fingers();
+        let mut gained = 0.0f64;
+        for trial in 0..8 {
+            let g = rng.pose();
+            // Targets pushed out of the fixed-wrist workspace: a 3–6 cm shift along −e3.
+            let shift = g.rotation * DVec3::new(0.0, 0.0, -0.03 - 0.004 * trial as f64);
+            let mut tips = targets(m, g, 0.06);
+            for t in tips.iter_mut().take(n) {
+                t.translation += shift;
+            }
+            let fixed = IkSolver::new(&rig).solve(&rig, &g, &tips[..n], WristMode::Fixed);
+            let mut ik = IkSolver::new(&rig);
+            let mut free = ik.solve(&rig, &g, &tips[..n], WristMode::Free);
+            for _ in 0..3 {
+                free = ik.solve(&rig, &g, &tips[..n], WristMode::Free);
+            }
+            let worst = |r: &graspxr::hand::IkResult| {
+                r.tip_error_m[..n].iter().cloned().fold(0.0, f64::max)
+            };
+            assert!(
+                worst(&free) <= worst(&fixed) + 1e-4,
+                "{m}: free {} fixed {}",
+                worst(&free),
+                worst(&fixed)
+            );
+            assert_within_limits(&rig, &free.pose);
+            gained = gained.max(worst(&fixed) - worst(&free));
+            // The wrist moved only a little.
+            let base = g.mul_pose(&rig.wrist_offset);
+            assert!((free.pose.wrist.translation - base.translation).length() <= 0.08 + 1e-9);
+        }
+        println!("{m}: free wrist gains up to {:.1} mm", gained * 1e3);
+        assert!(gained > 5e-3, "{m}: free wrist never helped");
+    }
+}
+
+/// Timing print (asserted loosely: debug builds and shared machines are slow; the release
+/// figure is what the docs quote).
+#[test]
+fn warm_solve_time_per_hand() {
+    let rig = HandRig::procedural(Morphology::Human);
+    let mut ik = IkSolver::new(&rig);
+    let mut out = None;
+    let frames = 300;
+    let start = std::time::Instant::now();
+    for k in 0..frames {
+        let t = k as f64 / frames as f64;
+        let g = Pose::new(
+            DQuat::from_rotation_y(0.5 * t),
+            DVec3::new(0.05 * t, 1.0, 0.0),
+        );
+        let tips = targets(Morphology::Human, g, 0.04 + 0.04 * t);
+        out = Some(ik.solve(&rig, &g, &tips[..5], WristMode::Fixed));
+    }
+    let per = start.elapsed().as_secs_f64() / frames as f64;
+    let res = out.expect("solved");
+    println!(
+        "human warm solve: {:.1} µs/hand, last iterations {}",
+        per * 1e6,
+        res.iterations
+    );
+    assert!(per < 5e-3);
 }

@@ -202,10 +202,10 @@ impl HandRig {
         let find = |r: Role| roles.iter().position(|&x| x == r);
         let wrist_src = find(Role::Wrist).ok_or_else(|| invalid("no wrist joint".into()))?;
         let mut missing = Vec::new();
-        for f in 0..5 {
-            for b in 0..5 {
+        for (f, finger) in FINGERS.iter().enumerate() {
+            for (b, bone) in BONES.iter().enumerate() {
                 if (f, b) != (0, 2) && find(Role::Bone { finger: f, bone: b }).is_none() {
-                    missing.push(format!("{} {}", FINGERS[f], BONES[b]));
+                    missing.push(format!("{finger} {bone}"));
                 }
             }
         }

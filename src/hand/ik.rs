@@ -212,30 +212,32 @@ impl IkSolver {
         out.tip_error_m = [0.0; MAX_FINGERS];
         let nf = rig.fingers.len().min(tips.len()).min(MAX_FINGERS);
         let mut iterations = 0;
-        for f in 0..nf {
-            if tips[f].is_finite() {
-                iterations = iterations.max(self.solve_finger(rig, f, &tips[f]));
+        let tips = &tips[..nf];
+        for (f, tip) in tips.iter().enumerate() {
+            if tip.is_finite() {
+                iterations = iterations.max(self.solve_finger(rig, f, tip));
             }
         }
         if mode == WristMode::Free && grasper.is_finite() {
             let base = grasper.mul_pose(&rig.wrist_offset);
-            let need = (0..nf).any(|f| {
-                tips[f].is_finite() && self.tip_error(rig, f, &tips[f]) > self.params.tolerance
-            }) || self.wrist_rel.translation.length() > 1e-6
-                || self.wrist_rel.rotation.angle_between(DQuat::IDENTITY) > 1e-6;
+            let need =
+                tips.iter().enumerate().any(|(f, t)| {
+                    t.is_finite() && self.tip_error(rig, f, t) > self.params.tolerance
+                }) || self.wrist_rel.translation.length() > 1e-6
+                    || self.wrist_rel.rotation.angle_between(DQuat::IDENTITY) > 1e-6;
             if need {
-                iterations += self.solve_free(rig, &base, &tips[..nf]);
+                iterations += self.solve_free(rig, &base, tips);
                 // Tidy each finger with the wrist where it ended (cheap when already converged).
-                for f in 0..nf {
-                    if tips[f].is_finite() {
-                        self.solve_finger(rig, f, &tips[f]);
+                for (f, tip) in tips.iter().enumerate() {
+                    if tip.is_finite() {
+                        self.solve_finger(rig, f, tip);
                     }
                 }
             }
         }
-        for f in 0..nf {
-            out.tip_error_m[f] = if tips[f].is_finite() {
-                self.tip_error(rig, f, &tips[f])
+        for (f, tip) in tips.iter().enumerate() {
+            out.tip_error_m[f] = if tip.is_finite() {
+                self.tip_error(rig, f, tip)
             } else {
                 f64::INFINITY
             };
@@ -322,10 +324,13 @@ impl IkSolver {
             let scale = self.step_scale(largest);
             let moved = self.apply_steps(lo, n, 0, scale);
             self.fk_joints(rig, chain);
-            if moved < 1e-7 || (polish && err < p.tolerance) {
-                if polish {
+            // The orientation phase ends when it stops moving (1e-5 rad) or after half the
+            // budget; the polish ends at the tolerance.
+            if polish {
+                if err < p.tolerance || moved < 1e-9 {
                     break;
                 }
+            } else if moved < 1e-5 || it >= p.max_iterations / 2 {
                 polish = true;
             }
         }
@@ -520,7 +525,7 @@ fn cholesky_solve(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
         for k in 0..j {
             d -= a[j * n + k] * a[j * n + k];
         }
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             return false;
         }
         let d = d.sqrt();

@@ -261,7 +261,7 @@ impl HandRig {
                 m.inverse_bind.len()
             ));
         }
-        if m.indices.len() % 3 != 0 || m.indices.iter().any(|&i| i as usize >= nv) {
+        if !m.indices.len().is_multiple_of(3) || m.indices.iter().any(|&i| i as usize >= nv) {
             return Err("mesh indices invalid".into());
         }
         for (v, (js, ws)) in m.joints.iter().zip(&m.weights).enumerate() {
