@@ -19,6 +19,54 @@ struct Cli {
 enum Command {
     /// Measure the grasp core: proxy, whole tick, GPR and BVH build (CPU time per update).
     Bench(BenchArgs),
+    /// A scripted animator performs the scene's task; writes a take, take.glb, forces.csv
+    /// and summary.json.
+    Demo(DemoArgs),
+    /// Export a take as a glTF animation (hand skin + objects) and/or CSV.
+    Export(ExportArgs),
+}
+
+#[derive(Args)]
+struct DemoArgs {
+    /// Scene file (TOML); default: assets/scenes/lift-block.toml.
+    #[arg(long, value_name = "PATH")]
+    scene: Option<PathBuf>,
+    /// Hand morphology: human, tripod, claw, pinch (default: the scene's first).
+    #[arg(long, value_name = "NAME")]
+    hand: Option<String>,
+    /// Adaptive shaping (§5): sample a first grasp, then shape the recorded one by GPR.
+    #[arg(long)]
+    adapt: bool,
+    /// Run on the real-time thread (wall-clock rate) instead of offline simulated time.
+    #[arg(long)]
+    realtime: bool,
+    /// Output folder.
+    #[arg(long, value_name = "DIR", default_value = "out/demo")]
+    out: PathBuf,
+    /// Loop rate, Hz.
+    #[arg(long, default_value_t = 1500.0)]
+    rate: f64,
+    /// Turn force feedback off (the paper's no-haptics condition).
+    #[arg(long)]
+    no_haptics: bool,
+}
+
+#[derive(Args)]
+struct ExportArgs {
+    /// The take file.
+    take: PathBuf,
+    /// Write a glTF binary with the hand skeleton (skin + mesh) and object animation.
+    #[arg(long, value_name = "OUT.glb")]
+    glb: Option<PathBuf>,
+    /// Write the take's signals as CSV.
+    #[arg(long, value_name = "OUT.csv")]
+    csv: Option<PathBuf>,
+    /// CSV rate, Hz (the paper's study recorded at 100 Hz).
+    #[arg(long, default_value_t = 100.0)]
+    rate: f64,
+    /// Scene the take was recorded in (for object meshes); default: assets/scenes/<scene>.toml.
+    #[arg(long, value_name = "PATH")]
+    scene: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -38,6 +86,12 @@ struct BenchArgs {
     /// Short run (CI smoke): 2 s per case, skips the 1M-triangle mesh.
     #[arg(long)]
     quick: bool,
+    /// Benchmark the real-time loop instead (lift scene, scripted operator).
+    #[arg(long = "loop")]
+    loop_: bool,
+    /// With --loop: rate, Hz.
+    #[arg(long, default_value_t = 1500.0)]
+    rate: f64,
 }
 
 fn main() {
@@ -51,11 +105,135 @@ fn main() {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Bench(args) => bench(args),
+        Command::Demo(args) => demo(args),
+        Command::Export(args) => export(args),
     }
+}
+
+/// A shipped scene by file name: relative to the working directory, else to the source tree
+/// this binary was built from (so `graspxr demo` works from any folder of a clone).
+fn shipped_scene(file: &str) -> PathBuf {
+    let local = PathBuf::from("assets/scenes").join(file);
+    if local.exists() {
+        return local;
+    }
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/scenes")
+        .join(file)
+}
+
+fn demo(args: DemoArgs) -> Result<()> {
+    use graspxr::app::demo;
+    let hand = args
+        .hand
+        .as_deref()
+        .map(|h| h.parse::<graspxr::grasp::shape::Morphology>())
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let opts = demo::DemoOptions {
+        scene: args
+            .scene
+            .unwrap_or_else(|| shipped_scene("lift-block.toml")),
+        hand,
+        adapt: args.adapt,
+        realtime: args.realtime,
+        out: args.out,
+        rate_hz: args.rate,
+        haptics: !args.no_haptics,
+        progress: true,
+    };
+    eprintln!(
+        "demo: {} ({}), {} Hz",
+        opts.scene.display(),
+        if opts.realtime {
+            "real-time thread"
+        } else {
+            "offline"
+        },
+        opts.rate_hz
+    );
+    let report = demo::run(&opts)?;
+    print!("{}", graspxr::app::summary::human(&report.summary));
+    Ok(())
+}
+
+fn export(args: ExportArgs) -> Result<()> {
+    use graspxr::take::format::Take;
+    if args.glb.is_none() && args.csv.is_none() {
+        anyhow::bail!("nothing to export: give --glb OUT.glb and/or --csv OUT.csv");
+    }
+    let take = Take::open(&args.take)?;
+    if take.truncated {
+        eprintln!(
+            "{}: the take ends in a damaged chunk; exporting the {} frames before it",
+            args.take.display(),
+            take.frames.len()
+        );
+    }
+    if let Some(csv) = &args.csv {
+        let rows = graspxr::take::export_csv::export_csv(&take, csv, args.rate)?;
+        eprintln!("wrote {} ({rows} rows at {} Hz)", csv.display(), args.rate);
+    }
+    if let Some(glb) = &args.glb {
+        let scene_path = args
+            .scene
+            .unwrap_or_else(|| shipped_scene(&format!("{}.toml", take.header.scene)));
+        let scene = graspxr::sim::Scene::load(&scene_path).with_context(|| {
+            format!(
+                "the take's scene `{}` (give it with --scene)",
+                take.header.scene
+            )
+        })?;
+        let world = graspxr::sim::World::new(&scene)?;
+        let hand: graspxr::grasp::shape::Morphology = take
+            .header
+            .hand
+            .parse()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", args.take.display()))?;
+        graspxr::app::demo::export_animation(&take, hand, &world, glb)?;
+        eprintln!("wrote {}", glb.display());
+    }
+    Ok(())
 }
 
 fn bench(args: BenchArgs) -> Result<()> {
     use graspxr::bench;
+    if args.loop_ {
+        let opts = graspxr::app::demo::DemoOptions {
+            scene: shipped_scene("lift-block.toml"),
+            hand: None,
+            adapt: false,
+            realtime: true,
+            out: PathBuf::from("out/bench-loop"),
+            rate_hz: args.rate,
+            haptics: true,
+            progress: false,
+        };
+        let seconds = if args.quick {
+            args.seconds.min(2.0)
+        } else {
+            args.seconds.min(60.0)
+        };
+        let report = graspxr::app::loop_bench::run(&opts, seconds)?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&report)?);
+        } else {
+            println!(
+                "loop at {} Hz for {} s: achieved {:.1} Hz, jitter p50 {:.1} / p99 {:.1} / p99.9 {:.1} µs, tick CPU p50 {:.1} / p99 {:.1} µs, overruns {}, priority {}",
+                report.rate_hz,
+                report.seconds,
+                report.achieved_rate_hz,
+                report.jitter_wall.p50_us,
+                report.jitter_wall.p99_us,
+                report.jitter_wall.p999_us,
+                report.tick_cpu.p50_us,
+                report.tick_cpu.p99_us,
+                report.overruns,
+                report.priority
+            );
+        }
+        return Ok(());
+    }
     let seconds = if args.quick {
         args.seconds.min(2.0)
     } else {

@@ -46,6 +46,7 @@ fn synthetic_rig() -> HandRig {
             name: f.into(),
             joints: chain,
             tip_offset: DVec3::new(0.0, 0.02, 0.0),
+            tip_rotation: DQuat::IDENTITY,
         });
     }
     // Global rest transforms, for the inverse bind matrices.
@@ -149,7 +150,15 @@ fn exported_glb_has_no_validator_errors() {
                     }
                 })
                 .collect();
-            (t, HandPose { wrist, rotations })
+            let angles = vec![DVec3::ZERO; n];
+            (
+                t,
+                HandPose {
+                    wrist,
+                    rotations,
+                    angles,
+                },
+            )
         })
         .collect();
     let cube = boxed(DVec3::splat(0.025), 1).expect("cube mesh");

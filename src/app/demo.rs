@@ -14,7 +14,6 @@ use crate::grasp::proxy::SurfaceFriction;
 use crate::grasp::shape::Morphology;
 use crate::hand::ik::{IkSolver, WristMode};
 use crate::hand::rig::{HandPose, HandRig};
-use crate::math::Pose;
 use crate::record::TickRecord;
 use crate::rt::runner::{self, RtConfig};
 use crate::rt::tick::{Tick, TickConfig};
@@ -96,6 +95,7 @@ fn build_trial(scene: &Scene, hand: Morphology, opts: &DemoOptions) -> Result<Tr
     let plan = script::plan(scene, &world, &shape)?;
     let params = OperatorParams {
         scale: config.grasper.scale,
+        grasp_axis: plan.grasp_axis,
         ..OperatorParams::default()
     };
     let mut operator = ScriptedOperator::new(
@@ -154,7 +154,12 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     if !scene.hands.contains(&hand) {
         return Err(DemoError::Hand {
             scene: scene.source.display().to_string(),
-            declared: scene.hands.iter().map(|h| h.name()).collect::<Vec<_>>().join(", "),
+            declared: scene
+                .hands
+                .iter()
+                .map(|h| h.name())
+                .collect::<Vec<_>>()
+                .join(", "),
             asked: hand.name().to_string(),
         });
     }
@@ -180,11 +185,12 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
                 .filter(|c| c.is_some_and(|c| c.object == target))
                 .count()
                 == r.output.n;
-            if holding && r.time_s - last_sample_t > 0.25 {
-                if let Ok((_, s)) = trial.tick.pipeline.shaping_sample(Some(target)) {
-                    samples.push(s);
-                    last_sample_t = r.time_s;
-                }
+            if holding
+                && r.time_s - last_sample_t > 0.25
+                && let Ok((_, s)) = trial.tick.pipeline.shaping_sample(Some(target))
+            {
+                samples.push(s);
+                last_sample_t = r.time_s;
             }
         }
         let shape = hand.default_shape();
@@ -197,7 +203,11 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
             model = Some((target, Gpr::from_set(&set)?));
         }
         if opts.progress {
-            eprintln!("adapt: {} shaping samples of {name} → {}", set.samples.len(), path.display());
+            eprintln!(
+                "adapt: {} shaping samples of {name} → {}",
+                set.samples.len(),
+                path.display()
+            );
         }
     }
 
@@ -220,12 +230,15 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
         let Trial { tick, .. } = trial;
         let mut handle = runner::spawn(tick, config)?;
         if opts.progress {
-            eprintln!("realtime loop at {} Hz ({:?})", opts.rate_hz, handle.priority);
+            eprintln!(
+                "realtime loop at {} Hz ({:?})",
+                opts.rate_hz, handle.priority
+            );
         }
         // The recorder consumes the RT ring; we keep a copy of what it wrote by reading the
         // take back afterwards.
         let records_rx = std::mem::replace(&mut handle.records, rtrb::RingBuffer::new(1).1);
-        let recorder = Recorder::spawn(&take_path, header.clone(), records_rx)?;
+        let recorder = Recorder::spawn(&take_path, &header, records_rx)?;
         let finished = handle.join()?;
         recorder.stop()?;
         let take = Take::open(&take_path)?;
@@ -299,8 +312,15 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     crate::take::export_csv::export_csv(&take, &csv, 100.0)?;
 
     let summary_path = opts.out.join("summary.json");
-    for (k, p) in [("take", &take_path), ("glb", &glb), ("csv", &csv), ("summary", &summary_path)] {
-        summary.outputs.insert(k.to_string(), p.display().to_string());
+    for (k, p) in [
+        ("take", &take_path),
+        ("glb", &glb),
+        ("csv", &csv),
+        ("summary", &summary_path),
+    ] {
+        summary
+            .outputs
+            .insert(k.to_string(), p.display().to_string());
     }
     let json = serde_json::to_string_pretty(&summary).map_err(|e| io_err(&summary_path, e))?;
     std::fs::write(&summary_path, json).map_err(|e| io_err(&summary_path, e))?;
@@ -344,7 +364,7 @@ pub fn export_animation(
 ) -> Result<(), DemoError> {
     let rig = HandRig::procedural(hand);
     let frames = hand_frames(take, &rig, 60.0);
-    let tracks: Vec<(String, &crate::geom::TriMesh, Vec<(f64, Pose)>)> = world
+    let tracks: Vec<crate::take::export_gltf::ObjectTrack> = world
         .objects()
         .iter()
         .enumerate()
@@ -378,7 +398,12 @@ pub fn hand_frames(take: &Take, rig: &HandRig, fps: f64) -> Vec<(f64, HandPose)>
     sample(take, fps)
         .map(|r| {
             let out = &r.output;
-            let result = ik.solve(rig, &out.grasper.pose, &out.compliant[..out.n], WristMode::Fixed);
+            let result = ik.solve(
+                rig,
+                &out.grasper.pose,
+                &out.compliant[..out.n],
+                WristMode::Fixed,
+            );
             (r.time_s, result.pose)
         })
         .collect()

@@ -1,5 +1,7 @@
 //! Composition root: builds scenes, hands, devices, loops and recorders into the commands
-//! (`demo`, `export`, `retarget`, `replay`, `bench --loop`).
+//! (`demo`, `export`, `bench --loop`).
 
+pub mod demo;
+pub mod loop_bench;
 pub mod script;
 pub mod summary;
