@@ -288,7 +288,11 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
         })
         .collect();
     let plan = script::plan(&scene, &world, &hand.default_shape())?;
-    let hold_window = phase_window(&records, &plan, "hold");
+    let hold_windows = hold_windows(&records, &plan);
+    let surface = match scene.task.kind {
+        crate::sim::TaskKind::Scratch => plan.contact_pair.map(|(s, _)| s),
+        _ => None,
+    };
     let ctx = SummaryContext {
         scene: &scene.name,
         hand: hand.name(),
@@ -296,7 +300,8 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
         rate_hz: opts.rate_hz,
         objects: &objects,
         targets: &plan.targets,
-        hold_window,
+        hold_windows: &hold_windows,
+        surface,
         proxy_radius: crate::grasp::proxy::ProxyParams::default().radius,
         nonfinite_events: counters.nonfinite_events,
         gravity: -scene.gravity.y,
@@ -341,18 +346,30 @@ fn trial_seconds(trial: &Trial) -> f64 {
     op.max_duration() + 0.5
 }
 
-/// Time span of the first script step whose label starts with `prefix`.
-fn phase_window(records: &[TickRecord], plan: &Plan, prefix: &str) -> Option<(f64, f64)> {
-    let step = plan
+/// The time span of each trial's "hold" step, paired with that trial's target object.
+pub fn hold_windows(records: &[TickRecord], plan: &Plan) -> Vec<(usize, (f64, f64))> {
+    let holds = plan
         .script
         .steps
         .iter()
-        .position(|(l, _)| l.starts_with(prefix))? as u16;
-    let mut span = None;
-    for r in records.iter().filter(|r| r.phase == step) {
-        span = Some(span.map_or((r.time_s, r.time_s), |(a, _): (f64, f64)| (a, r.time_s)));
-    }
-    span
+        .enumerate()
+        .filter(|(_, (l, _))| l.starts_with("hold"))
+        .map(|(i, _)| i as u16);
+    holds
+        .zip(
+            plan.targets
+                .iter()
+                .copied()
+                .chain(std::iter::repeat(usize::MAX)),
+        )
+        .filter_map(|(step, object)| {
+            let mut span: Option<(f64, f64)> = None;
+            for r in records.iter().filter(|r| r.phase == step) {
+                span = Some(span.map_or((r.time_s, r.time_s), |(a, _)| (a, r.time_s)));
+            }
+            span.filter(|_| object != usize::MAX).map(|w| (object, w))
+        })
+        .collect()
 }
 
 /// IK per exported frame (60 fps) and the glTF export of hand and objects.

@@ -29,6 +29,19 @@ pub struct ObjectSummary {
     /// Largest motion of a contacting fingertip proxy in the object's frame during the
     /// hold, mm.
     pub slip_mm: f64,
+    /// Longest time the object stayed lifted (≥ 5 cm above its start) while held by at least
+    /// two fingers, s.
+    pub held_s: f64,
+}
+
+/// Light-contact figures for the scratch task (Task 2).
+#[derive(Clone, Debug, Serialize)]
+pub struct SurfaceContact {
+    pub object: String,
+    /// Total time at least one fingertip touched the surface, s.
+    pub contact_s: f64,
+    pub mean_normal_force_n: f64,
+    pub max_normal_force_n: f64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -63,6 +76,8 @@ pub struct Summary {
     /// Peak vertical force between the held object and `contact_pair` objects (tap), N.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub peak_contact_force_n: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub surface_contact: Option<SurfaceContact>,
     pub outputs: BTreeMap<String, String>,
 }
 
@@ -75,8 +90,10 @@ pub struct SummaryContext<'a> {
     pub objects: &'a [ObjectInfo],
     /// Objects the task acts on; the first is the one grasp metrics refer to.
     pub targets: &'a [usize],
-    /// Hold window (s) from the task script, if the task has one.
-    pub hold_window: Option<(f64, f64)>,
+    /// Hold windows (object, (start s, end s)) from the task script, in trial order.
+    pub hold_windows: &'a [(usize, (f64, f64))],
+    /// Scratch: the surface whose light contact is reported.
+    pub surface: Option<usize>,
     pub proxy_radius: f64,
     pub nonfinite_events: u64,
     pub gravity: f64,
@@ -102,7 +119,12 @@ pub fn summarize(records: &[TickRecord], ctx: &SummaryContext) -> Summary {
         }
     }
 
-    let in_hold = |t: f64| ctx.hold_window.is_some_and(|(a, b)| t >= a && t <= b);
+    let window_of = |k: usize| {
+        ctx.hold_windows
+            .iter()
+            .find(|(o, _)| *o == k)
+            .map(|(_, w)| *w)
+    };
     let objects = ctx
         .objects
         .iter()
@@ -114,21 +136,24 @@ pub fn summarize(records: &[TickRecord], ctx: &SummaryContext) -> Summary {
                 .iter()
                 .map(|r| r.objects[k].translation.y - y0)
                 .fold(0.0, f64::max);
+            let window = window_of(k);
+            let in_hold = |t: f64| window.is_some_and(|(a, b)| t >= a && t <= b);
             ObjectSummary {
                 name: o.name.clone(),
                 mass_kg: o.mass_kg,
                 lifted: max_height_m > 0.02,
                 max_height_m,
                 slip_mm: slip(records, k, &in_hold) * 1e3,
+                held_s: held(records, k, y0),
             }
         })
         .collect();
 
     let target = ctx.targets.first().copied();
-    let hold = match (ctx.hold_window, target) {
-        (Some((start_s, end_s)), Some(k)) => Some(hold_summary(records, ctx, k, start_s, end_s)),
-        _ => None,
-    };
+    let hold = ctx
+        .hold_windows
+        .first()
+        .map(|&(k, (start_s, end_s))| hold_summary(records, ctx, k, start_s, end_s));
 
     Summary {
         scene: ctx.scene.to_string(),
@@ -143,7 +168,56 @@ pub fn summarize(records: &[TickRecord], ctx: &SummaryContext) -> Summary {
         contact_onset_spread_ms: target.map_or(0.0, |k| onset_spread(records, k) * 1e3),
         nonfinite_events: ctx.nonfinite_events,
         peak_contact_force_n: None,
+        surface_contact: ctx.surface.map(|k| surface_contact(records, ctx, k)),
         outputs: BTreeMap::new(),
+    }
+}
+
+/// Longest stretch with object `k` at least 5 cm above its start height `y0` and touched
+/// by two or more fingers.
+fn held(records: &[TickRecord], k: usize, y0: f64) -> f64 {
+    let (mut best, mut start): (f64, Option<f64>) = (0.0, None);
+    for r in records {
+        let touching = r.output.contacts[..r.output.n]
+            .iter()
+            .filter(|c| c.is_some_and(|c| c.object == k))
+            .count();
+        if touching >= 2 && r.objects[k].translation.y - y0 >= 0.05 {
+            let s = *start.get_or_insert(r.time_s);
+            best = best.max(r.time_s - s);
+        } else {
+            start = None;
+        }
+    }
+    best
+}
+
+fn surface_contact(records: &[TickRecord], ctx: &SummaryContext, k: usize) -> SurfaceContact {
+    let dt = 1.0 / ctx.rate_hz.max(1.0);
+    let (mut contact_s, mut sum, mut ticks, mut max) = (0.0, 0.0, 0usize, 0.0f64);
+    for r in records {
+        let f: f64 = (0..r.output.n)
+            .filter_map(|i| {
+                r.output.contacts[i]
+                    .filter(|c| c.object == k)
+                    .map(|c| r.output.wrenches[i].force.dot(c.normal).max(0.0))
+            })
+            .sum();
+        let touching = r.output.contacts[..r.output.n]
+            .iter()
+            .any(|c| c.is_some_and(|c| c.object == k));
+        if touching {
+            contact_s += dt;
+            sum += f;
+            ticks += 1;
+            max = max.max(f);
+        }
+    }
+    SurfaceContact {
+        object: ctx.objects[k].name.clone(),
+        contact_s,
+        mean_normal_force_n: sum / ticks.max(1) as f64,
+        max_normal_force_n: max,
     }
 }
 
@@ -263,6 +337,7 @@ pub fn human(s: &Summary) -> String {
             o.max_height_m,
             o.slip_mm
         );
+        let _ = writeln!(out, "  {:<14} held lifted {:.2} s", "", o.held_s);
     }
     if let Some(h) = &s.hold {
         let forces: Vec<String> = h
@@ -286,6 +361,13 @@ pub fn human(s: &Summary) -> String {
         "  contact onset spread {:.1} ms, deepest proxy penetration {:.4} mm, non-finite events {}",
         s.contact_onset_spread_ms, s.max_penetration_mm, s.nonfinite_events
     );
+    if let Some(c) = &s.surface_contact {
+        let _ = writeln!(
+            out,
+            "  touched {} for {:.2} s: mean normal force {:.3} N, max {:.3} N",
+            c.object, c.contact_s, c.mean_normal_force_n, c.max_normal_force_n
+        );
+    }
     if let Some(f) = s.peak_contact_force_n {
         let _ = writeln!(out, "  peak object contact force {f:.2} N");
     }

@@ -1,0 +1,191 @@
+//! The headless main job end to end: `graspxr demo` on the paper's tasks (§6.2), asserted
+//! with the numbers its summary reports.
+
+use graspxr::app::demo::{self, DemoOptions};
+use graspxr::grasp::shape::Morphology;
+use graspxr::sim::Scene;
+use graspxr::take::format::Take;
+use std::path::{Path, PathBuf};
+
+fn scenes() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/scenes")
+}
+
+fn run(scene: &str, hand: Morphology, tag: &str) -> (demo::DemoReport, PathBuf) {
+    let out = std::env::temp_dir().join(format!("graspxr-demo-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let opts = DemoOptions {
+        scene: scenes().join(scene),
+        hand: Some(hand),
+        adapt: false,
+        realtime: false,
+        out: out.clone(),
+        rate_hz: 1500.0,
+        haptics: true,
+        progress: false,
+    };
+    (
+        demo::run(&opts).unwrap_or_else(|e| panic!("{scene} {hand}: {e}")),
+        out,
+    )
+}
+
+fn validator_errors(glb: &Path) -> u64 {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    assert!(
+        root.join("tools/node_modules/gltf-validator").exists(),
+        "the Khronos glTF-Validator is missing: run scripts/test.sh (npm install --prefix tools)"
+    );
+    let out = std::process::Command::new("node")
+        .arg(root.join("tools/gltf-validate.mjs"))
+        .arg(glb)
+        .output()
+        .expect("node runs");
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("validator JSON");
+    report["numErrors"].as_u64().expect("numErrors")
+}
+
+#[test]
+fn human_and_tripod_lift_and_hold_the_100g_and_300g_blocks() {
+    for (hand, tag) in [(Morphology::Human, "human"), (Morphology::Tripod, "tripod")] {
+        let (report, out) = run("lift-block.toml", hand, tag);
+        let s = &report.summary;
+        assert_eq!(s.objects.len(), 2);
+        for o in &s.objects {
+            assert!(
+                o.max_height_m >= 0.10,
+                "{hand}: {} lifted only {:.3} m",
+                o.name,
+                o.max_height_m
+            );
+            assert!(o.held_s >= 2.0, "{hand}: {} held {:.2} s", o.name, o.held_s);
+            assert!(
+                o.slip_mm <= 5.0,
+                "{hand}: {} slipped {:.2} mm",
+                o.name,
+                o.slip_mm
+            );
+        }
+        assert!(
+            s.max_penetration_mm <= 0.5,
+            "{hand}: penetration {} mm",
+            s.max_penetration_mm
+        );
+        assert_eq!(s.nonfinite_events, 0);
+        let hold = s.hold.as_ref().expect("hold summary");
+        assert_eq!(hold.finger_normal_force_n.len(), hand.fingers());
+        assert!(
+            hold.grip_load_ratio > 1.0,
+            "grip must exceed load to hold: {}",
+            hold.grip_load_ratio
+        );
+
+        // The outputs: take reads back whole, CSV at 100 Hz, GLB passes the validator.
+        let take = Take::open(out.join("take.gxtake")).unwrap();
+        assert!(!take.truncated);
+        assert_eq!(take.frames.last().map(|r| r.time_s), Some(s.sim_seconds));
+        let csv = std::fs::read_to_string(out.join("forces.csv")).unwrap();
+        let rows = csv.lines().count() - 1;
+        let expected = (s.sim_seconds * 100.0).floor() as usize + 1;
+        assert!(
+            rows.abs_diff(expected) <= 1,
+            "{rows} CSV rows for {} s",
+            s.sim_seconds
+        );
+        assert_eq!(validator_errors(&out.join("take.glb")), 0);
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        for key in [
+            "scene",
+            "hand",
+            "fingers",
+            "adaptation",
+            "rate_hz",
+            "sim_seconds",
+            "max_penetration_mm",
+            "objects",
+            "hold",
+            "contact_onset_spread_ms",
+            "nonfinite_events",
+            "outputs",
+        ] {
+            assert!(json.get(key).is_some(), "summary.json lacks `{key}`");
+        }
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
+
+#[test]
+fn scratch_keeps_a_light_contact() {
+    let (report, out) = run("scratch.toml", Morphology::Pinch, "scratch");
+    let c = report
+        .summary
+        .surface_contact
+        .as_ref()
+        .expect("surface contact");
+    assert!(c.contact_s >= 1.0, "touched only {:.2} s", c.contact_s);
+    assert!(
+        c.mean_normal_force_n > 0.0 && c.mean_normal_force_n <= 0.5,
+        "mean {}",
+        c.mean_normal_force_n
+    );
+    assert!(c.max_normal_force_n <= 1.0, "max {}", c.max_normal_force_n);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn tap_produces_a_force_spike_on_the_platform() {
+    let (report, out) = run("tap.toml", Morphology::Human, "tap");
+    let peak = report
+        .summary
+        .peak_contact_force_n
+        .expect("contact force tracked");
+    // The heavier block weighs 2.9 N; a tap is an impact well above any resting load.
+    assert!(peak > 2.0 * 0.3 * 9.81, "peak {peak} N");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn every_shipped_scene_runs_with_every_declared_hand() {
+    for entry in std::fs::read_dir(scenes()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        let scene = Scene::load(&path).unwrap();
+        for &hand in &scene.hands {
+            let file = path.file_name().unwrap().to_str().unwrap();
+            let (report, out) = run(file, hand, &format!("{}-{hand}", scene.name));
+            let s = &report.summary;
+            assert_eq!(s.fingers, hand.fingers());
+            assert!(s.sim_seconds > 1.0);
+            assert_eq!(s.nonfinite_events, 0, "{file} {hand}");
+            assert!(
+                s.max_penetration_mm < 2.0,
+                "{file} {hand}: {} mm",
+                s.max_penetration_mm
+            );
+            let _ = std::fs::remove_dir_all(&out);
+        }
+    }
+}
+
+#[test]
+fn a_hand_the_scene_does_not_declare_is_refused_in_one_line() {
+    let opts = DemoOptions {
+        scene: scenes().join("scratch.toml"),
+        hand: Some(Morphology::Claw),
+        adapt: false,
+        realtime: false,
+        out: std::env::temp_dir().join("graspxr-demo-refused"),
+        rate_hz: 1500.0,
+        haptics: true,
+        progress: false,
+    };
+    let e = demo::run(&opts).err().expect("refused").to_string();
+    assert!(
+        e.contains("scratch.toml") && e.contains("--hand") && !e.contains('\n'),
+        "{e}"
+    );
+}
