@@ -24,6 +24,41 @@ enum Command {
     Demo(DemoArgs),
     /// Export a take as a glTF animation (hand skin + objects) and/or CSV.
     Export(ExportArgs),
+    /// Swap objects of a take for other meshes and recompute the compliant hand and forces (§6.1).
+    Retarget(RetargetArgs),
+    /// Re-run a take's inputs through the current pipeline and physics; report the difference.
+    Replay(ReplayArgs),
+}
+
+#[derive(Args)]
+struct RetargetArgs {
+    /// The take file.
+    take: PathBuf,
+    /// NAME=MESH: replace object NAME by the mesh file (OBJ/glTF/GLB, same frame). Repeatable.
+    #[arg(long = "object", value_name = "NAME=MESH", required = true)]
+    objects: Vec<String>,
+    /// The new take.
+    #[arg(long, value_name = "TAKE2")]
+    out: PathBuf,
+    /// Re-simulate the objects under the new contact forces instead of keeping their
+    /// recorded trajectories.
+    #[arg(long)]
+    dynamic: bool,
+    /// Scene the take was recorded in; default: assets/scenes/<scene>.toml.
+    #[arg(long, value_name = "PATH")]
+    scene: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct ReplayArgs {
+    /// The take file.
+    take: PathBuf,
+    /// Scene the take was recorded in; default: assets/scenes/<scene>.toml.
+    #[arg(long, value_name = "PATH")]
+    scene: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -107,7 +142,62 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench(args) => bench(args),
         Command::Demo(args) => demo(args),
         Command::Export(args) => export(args),
+        Command::Retarget(args) => retarget(args),
+        Command::Replay(args) => replay(args),
     }
+}
+
+fn take_scene(take: &std::path::Path, scene: Option<PathBuf>) -> Result<PathBuf> {
+    if let Some(s) = scene {
+        return Ok(s);
+    }
+    let t = graspxr::take::format::Take::open(take)?;
+    Ok(shipped_scene(&format!("{}.toml", t.header.scene)))
+}
+
+fn retarget(args: RetargetArgs) -> Result<()> {
+    let swaps = args
+        .objects
+        .iter()
+        .map(|s| {
+            s.split_once('=')
+                .map(|(n, m)| (n.to_string(), PathBuf::from(m)))
+                .ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "--object {s}: expected NAME=MESH, e.g. --object block-100g=mug.obj"
+                    )
+                })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let scene = take_scene(&args.take, args.scene)?;
+    let r = graspxr::app::retarget::retarget(&args.take, &scene, &swaps, &args.out, args.dynamic)?;
+    println!(
+        "wrote {} ({} frames): compliant tips moved up to {:.2} mm, fingertip forces changed up to {:.3} N, objects moved up to {:.2} mm",
+        args.out.display(),
+        r.frames,
+        r.max_tip_change_mm,
+        r.max_force_change_n,
+        r.max_object_change_mm
+    );
+    Ok(())
+}
+
+fn replay(args: ReplayArgs) -> Result<()> {
+    let scene = take_scene(&args.take, args.scene)?;
+    let r = graspxr::app::retarget::replay(&args.take, &scene)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        println!(
+            "replayed {} frames of {}: max difference from the recording: compliant tips {:.4} mm, fingertip forces {:.4} N, objects {:.4} mm",
+            r.frames,
+            args.take.display(),
+            r.max_tip_change_mm,
+            r.max_force_change_n,
+            r.max_object_change_mm
+        );
+    }
+    Ok(())
 }
 
 /// A shipped scene by file name: relative to the working directory, else to the source tree

@@ -3,5 +3,6 @@
 
 pub mod demo;
 pub mod loop_bench;
+pub mod retarget;
 pub mod script;
 pub mod summary;

@@ -1,0 +1,201 @@
+//! Retargeting (§6.1) and replay: a recorded take's inputs run again through the pipeline,
+//! against the same or swapped objects.
+//!
+//! Kinematic retargeting keeps the reference and object trajectories, swaps an object's
+//! surface, and recomputes the compliant fingertips and forces frame by frame (the paper's
+//! method). `--dynamic` instead re-simulates: the take's inputs drive the scripted hand and
+//! the new object moves under the new contact forces. Replay re-runs the inputs in the
+//! original scene and reports how far the result is from what was recorded (determinism,
+//! or the effect of a code change).
+
+use super::demo::DemoError;
+use crate::device::replay::ReplayDevice;
+use crate::grasp::pipeline::{Pipeline, PipelineConfig};
+use crate::grasp::proxy::SurfaceFriction;
+use crate::grasp::shape::Morphology;
+use crate::record::TickRecord;
+use crate::rt::safety::ForceLimiter;
+use crate::rt::tick::{Tick, TickConfig};
+use crate::sim::{Part, Scene, ShapeSpec, World};
+use crate::take::TakeWriter;
+use crate::take::format::Take;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Debug, Serialize)]
+pub struct RetargetReport {
+    pub frames: usize,
+    /// Largest change of a compliant fingertip relative to the recorded take, mm.
+    pub max_tip_change_mm: f64,
+    /// Largest change of a fingertip force magnitude, N.
+    pub max_force_change_n: f64,
+    /// Largest change of an object position, mm (0 for kinematic retargeting).
+    pub max_object_change_mm: f64,
+    pub out: Option<PathBuf>,
+}
+
+fn pipeline_for(world: &World, hand: Morphology) -> Pipeline {
+    let mut config = PipelineConfig::new(hand.default_shape());
+    config.adaptation = false;
+    let mut p = Pipeline::new(config);
+    for (i, o) in world.objects().iter().enumerate() {
+        p.add_object_with_friction(
+            o.bvh.clone(),
+            world.pose(i),
+            Some(SurfaceFriction {
+                mu_static: o.friction.static_mu,
+                mu_dynamic: o.friction.dynamic_mu,
+                torsion: o.friction.torsional,
+            }),
+        );
+    }
+    p
+}
+
+fn hand_of(take: &Take, path: &Path) -> Result<Morphology, DemoError> {
+    take.header.hand.parse().map_err(|e| DemoError::Io {
+        path: path.display().to_string(),
+        why: format!("{e}"),
+    })
+}
+
+/// Replaces the named objects' shapes by mesh files (kept in the object's frame).
+pub fn swap_objects(scene: &mut Scene, swaps: &[(String, PathBuf)]) -> Result<(), DemoError> {
+    for (name, mesh) in swaps {
+        let Some(k) = scene.index_of(name) else {
+            return Err(DemoError::Io {
+                path: scene.source.display().to_string(),
+                why: format!(
+                    "no object `{name}` to retarget; objects are: {}",
+                    scene
+                        .objects
+                        .iter()
+                        .map(|o| o.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            });
+        };
+        scene.objects[k].parts = vec![Part {
+            shape: ShapeSpec::Mesh {
+                path: mesh.clone(),
+                scale: 1.0,
+            },
+            offset: crate::math::Pose::IDENTITY,
+        }];
+    }
+    Ok(())
+}
+
+fn compare(a: &TickRecord, b: &TickRecord, report: &mut RetargetReport) {
+    for i in 0..a.output.n.min(b.output.n) {
+        let d = (a.output.compliant[i].translation - b.output.compliant[i].translation).length();
+        report.max_tip_change_mm = report.max_tip_change_mm.max(d * 1e3);
+        let df = (a.output.wrenches[i].force.length() - b.output.wrenches[i].force.length()).abs();
+        report.max_force_change_n = report.max_force_change_n.max(df);
+    }
+    for (p, q) in a.objects().iter().zip(b.objects()) {
+        let d = (p.translation - q.translation).length();
+        report.max_object_change_mm = report.max_object_change_mm.max(d * 1e3);
+    }
+}
+
+/// Runs the take's inputs again. With `kinematic`, object poses come from the take; else
+/// the physics re-simulates them. Every new record goes to `sink`.
+fn rerun(
+    take: &Take,
+    scene: &Scene,
+    hand: Morphology,
+    kinematic: bool,
+    mut sink: impl FnMut(&TickRecord, &TickRecord) -> Result<(), DemoError>,
+) -> Result<(), DemoError> {
+    let world = World::new(scene)?;
+    let dt = 1.0 / take.header.rate_hz;
+    if kinematic {
+        let mut pipeline = pipeline_for(&world, hand);
+        let mut limiter = ForceLimiter::new(TickConfig::default().limits);
+        for r in &take.frames {
+            for (i, pose) in r.objects().iter().enumerate() {
+                pipeline.set_object_pose(i, *pose);
+            }
+            pipeline.set_default_shape(r.output.theta);
+            let out = *pipeline.update(&r.input, dt);
+            let mut n = *r;
+            n.output = out;
+            n.applied_forces = limiter.limit(out.device_forces, dt);
+            sink(r, &n)?;
+        }
+    } else {
+        let pipeline = pipeline_for(&world, hand);
+        let inputs = take.frames.iter().map(|r| r.input).collect();
+        let device = Box::new(ReplayDevice::new("take replay", inputs));
+        let mut tick = Tick::new(pipeline, world, device, TickConfig::default())?;
+        for r in &take.frames {
+            tick.pipeline.set_default_shape(r.output.theta);
+            let mut n = *tick.step(dt);
+            n.phase = r.phase;
+            sink(r, &n)?;
+        }
+    }
+    Ok(())
+}
+
+/// `graspxr retarget`: writes a new take with the swapped objects.
+pub fn retarget(
+    take_path: &Path,
+    scene_path: &Path,
+    swaps: &[(String, PathBuf)],
+    out: &Path,
+    dynamic: bool,
+) -> Result<RetargetReport, DemoError> {
+    let take = Take::open(take_path)?;
+    let hand = hand_of(&take, take_path)?;
+    let mut scene = Scene::load(scene_path)?;
+    swap_objects(&mut scene, swaps)?;
+    let mut header = take.header.clone();
+    header.notes = format!(
+        "retargeted ({}) from {}: {}",
+        if dynamic { "dynamic" } else { "kinematic" },
+        take_path.display(),
+        swaps
+            .iter()
+            .map(|(n, m)| format!("{n}={}", m.display()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let mut writer = TakeWriter::create(out, &header)?;
+    let mut report = RetargetReport {
+        frames: 0,
+        max_tip_change_mm: 0.0,
+        max_force_change_n: 0.0,
+        max_object_change_mm: 0.0,
+        out: Some(out.to_path_buf()),
+    };
+    rerun(&take, &scene, hand, !dynamic, |old, new| {
+        compare(old, new, &mut report);
+        report.frames += 1;
+        writer.append(new).map_err(DemoError::from)
+    })?;
+    writer.finish()?;
+    Ok(report)
+}
+
+/// `graspxr replay`: re-runs the take in its own scene and reports the differences.
+pub fn replay(take_path: &Path, scene_path: &Path) -> Result<RetargetReport, DemoError> {
+    let take = Take::open(take_path)?;
+    let hand = hand_of(&take, take_path)?;
+    let scene = Scene::load(scene_path)?;
+    let mut report = RetargetReport {
+        frames: 0,
+        max_tip_change_mm: 0.0,
+        max_force_change_n: 0.0,
+        max_object_change_mm: 0.0,
+        out: None,
+    };
+    rerun(&take, &scene, hand, false, |old, new| {
+        compare(old, new, &mut report);
+        report.frames += 1;
+        Ok(())
+    })?;
+    Ok(report)
+}
