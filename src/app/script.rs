@@ -5,6 +5,7 @@
 
 use crate::device::sim::{Script, Step};
 use crate::grasp::HandShape;
+use crate::rt::safety::SafetyLimits;
 use crate::sim::{Scene, TaskKind, World};
 use glam::DVec3;
 
@@ -116,7 +117,10 @@ pub fn plan(scene: &Scene, world: &World, shape: &HandShape) -> Result<Plan, Pla
                 let mu = world.objects()[k].friction.static_mu.max(0.2);
                 // Felt squeeze target: enough normal force for μ to carry the weight twice
                 // over, plus a floor for light objects (§6.2 Task 1: GF scales with LF).
-                let grip_n = 1.5 + 2.2 * mass * g / mu;
+                // Capped below the devices' force limit: a squeeze the arm cannot render
+                // would never be felt.
+                let grip_n =
+                    (1.5 + 2.2 * mass * g / mu).min(0.8 * SafetyLimits::default().max_force_n);
                 let label = |s: &str| format!("{s}-{}", trial + 1);
                 script
                     .push(

@@ -67,6 +67,9 @@ pub struct Summary {
     pub rate_hz: f64,
     pub sim_seconds: f64,
     pub max_penetration_mm: f64,
+    /// When and which finger the deepest penetration happened (for review).
+    pub max_penetration_at_s: f64,
+    pub max_penetration_finger: usize,
     pub objects: Vec<ObjectSummary>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hold: Option<HoldSummary>,
@@ -109,13 +112,16 @@ pub fn summarize(records: &[TickRecord], ctx: &SummaryContext) -> Summary {
         .iter()
         .map(|o| ProxyObject::new(o.bvh.clone(), crate::math::Pose::IDENTITY))
         .collect();
-    let mut max_pen: f64 = 0.0;
+    let (mut max_pen, mut pen_at, mut pen_finger): (f64, f64, usize) = (0.0, 0.0, 0);
     for r in records {
         for (p, pose) in proxies.iter_mut().zip(r.objects()) {
             p.pose = *pose;
         }
-        for c in &r.output.compliant[..r.output.n] {
-            max_pen = max_pen.max(penetration_depth(c.translation, ctx.proxy_radius, &proxies));
+        for (i, c) in r.output.compliant[..r.output.n].iter().enumerate() {
+            let d = penetration_depth(c.translation, ctx.proxy_radius, &proxies);
+            if d > max_pen {
+                (max_pen, pen_at, pen_finger) = (d, r.time_s, i);
+            }
         }
     }
 
@@ -163,6 +169,8 @@ pub fn summarize(records: &[TickRecord], ctx: &SummaryContext) -> Summary {
         rate_hz: ctx.rate_hz,
         sim_seconds,
         max_penetration_mm: max_pen * 1e3,
+        max_penetration_at_s: pen_at,
+        max_penetration_finger: pen_finger,
         objects,
         hold,
         contact_onset_spread_ms: target.map_or(0.0, |k| onset_spread(records, k) * 1e3),

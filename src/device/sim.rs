@@ -86,6 +86,9 @@ pub struct OperatorParams {
     pub grasp_axis: DVec3,
     /// Grip regulation gain: aperture change per newton of grip error, m/(N·s).
     pub grip_gain: f64,
+    /// Closest the thumb and index pads can come: real fingertips have thickness, and with
+    /// them nearly touching the grasp axis (eq 4) is ill-conditioned.
+    pub min_aperture: f64,
 }
 
 impl Default for OperatorParams {
@@ -101,6 +104,7 @@ impl Default for OperatorParams {
             pointing: DVec3::NEG_Y,
             grasp_axis: DVec3::X,
             grip_gain: 0.01,
+            min_aperture: 0.02,
         }
     }
 }
@@ -264,11 +268,13 @@ impl ScriptedOperator {
                 speed,
                 timeout,
             } => {
-                if self.squeeze() < grip_n {
-                    self.aperture = (self.aperture - speed * dt).max(0.0);
-                    self.step_time >= timeout
+                if self.squeeze() < grip_n && self.step_time < timeout {
+                    self.aperture = (self.aperture - speed * dt).max(self.params.min_aperture);
+                    false
                 } else {
-                    self.grip = Some(grip_n);
+                    // Out of time: keep holding as firmly as the fingers managed, as a person
+                    // would rather than letting go.
+                    self.grip = Some(grip_n.min(self.squeeze().max(0.0)));
                     true
                 }
             }
@@ -309,7 +315,8 @@ impl ScriptedOperator {
         // Grip regulation continues through lift, hold and place.
         if let Some(target) = self.grip {
             let err = target - self.squeeze();
-            self.aperture = (self.aperture - self.params.grip_gain * err * dt).max(0.0);
+            self.aperture =
+                (self.aperture - self.params.grip_gain * err * dt).max(self.params.min_aperture);
         }
         if done {
             self.step += 1;

@@ -225,8 +225,10 @@ impl FingerProxy {
         // and resolve any overlap by projection; everything else sweeps.
         let disp = target - p;
         let bound = r + disp.length().max(1e-4);
+        // The clearance measured last tick shrinks by at most how far the pad was carried
+        // since (distance is 1-Lipschitz).
         let clearance = if self.clearance_valid(objects) {
-            self.clearance
+            self.clearance - (p - self.last_world).length()
         } else {
             0.0
         };
@@ -349,7 +351,35 @@ impl FingerProxy {
     /// object that moved into it.
     fn start_position(&mut self, objects: &[ProxyObject]) -> DVec3 {
         match self.anchor {
-            Anchor::Object(k) => objects[k].pose.transform_point(self.local_pos),
+            Anchor::Object(k) => {
+                // Carried by the touched object, but never through another one: an object put
+                // down on the table must not press the pad under it into the table.
+                // Where blocked, the pad slides along the obstacle (out of the pinch between
+                // the object and the table) instead of stopping, so it does not end up inside
+                // the object that keeps moving.
+                let mut p = self.last_world;
+                let mut d = objects[k].pose.transform_point(self.local_pos) - p;
+                let mut planes = [DVec3::ZERO; 3];
+                let mut nplanes = 0usize;
+                for _ in 0..self.params.max_iterations {
+                    if d.length_squared() < 1e-30 {
+                        break;
+                    }
+                    let Some(hit) = self.sweep_all_except(p, d, objects, Some(k)) else {
+                        p += d;
+                        break;
+                    };
+                    p += d * hit.t;
+                    let n = self.hit_normal(p, &hit, objects);
+                    p += n * self.params.skin;
+                    if nplanes < 3 {
+                        planes[nplanes] = n;
+                        nplanes += 1;
+                    }
+                    d = constrain(d * (1.0 - hit.t), &planes[..nplanes]);
+                }
+                p
+            }
             Anchor::World => {
                 let mut p = self.local_pos;
                 for o in objects {
@@ -441,8 +471,21 @@ impl FingerProxy {
     }
 
     fn sweep_all(&self, p: DVec3, disp: DVec3, objects: &[ProxyObject]) -> Option<Hit> {
+        self.sweep_all_except(p, disp, objects, None)
+    }
+
+    fn sweep_all_except(
+        &self,
+        p: DVec3,
+        disp: DVec3,
+        objects: &[ProxyObject],
+        skip: Option<usize>,
+    ) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         for (k, o) in objects.iter().enumerate() {
+            if skip == Some(k) {
+                continue;
+            }
             let lo = o.pose.inverse_transform_point(p);
             let ld = o.pose.inverse_transform_vector(disp);
             if let Some(h) = o.bvh.sweep_sphere(lo, ld, self.params.radius)
