@@ -86,3 +86,34 @@ proptest! {
         }
     }
 }
+
+/// A pad pressed on a block's side near its bottom edge while the block is put down on the
+/// table: the block carries the pad, the table stops it, and it must slide out of the pinch
+/// instead of being pushed through either.
+#[test]
+fn a_pad_carried_onto_the_table_slides_out_of_the_pinch() {
+    let table =
+        Arc::new(MeshBvh::build(shapes::boxed(DVec3::new(0.3, 0.025, 0.3), 2).unwrap()).unwrap());
+    let block = Arc::new(MeshBvh::build(shapes::boxed(DVec3::splat(0.025), 2).unwrap()).unwrap());
+    let mut objects = vec![
+        ProxyObject::new(table, Pose::from_translation(DVec3::new(0.0, -0.025, 0.0))),
+        ProxyObject::new(block, Pose::from_translation(DVec3::new(0.0, 0.045, 0.0))),
+    ];
+    let mut proxy = FingerProxy::new(ProxyParams::default());
+    // Press the +X face low down: the pad centre 3 mm above the block's bottom (y = 0.02),
+    // so putting the block down would press the 5 mm pad 2 mm into the table.
+    let h = DVec3::new(0.026, 0.023, 0.0);
+    proxy.update(&Pose::from_translation(h + DVec3::X * 0.02), &objects);
+    for i in 0..200 {
+        let y = (0.045 - 0.0002 * i as f64).max(0.025);
+        objects[1].set_pose(Pose::from_translation(DVec3::new(0.0, y, 0.0)));
+        let reference = Pose::from_translation(DVec3::new(0.02, y - 0.022, 0.0));
+        let p = proxy.update(&reference, &objects).translation;
+        let depth = penetration_depth(p, 0.005, &objects);
+        assert!(depth <= 1e-6, "tick {i}: penetration {depth:e} at {p:?}");
+    }
+    assert!(
+        proxy.contact().is_some(),
+        "the pad stayed pressed on the block"
+    );
+}
