@@ -78,20 +78,8 @@ struct Trial {
 fn build_trial(scene: &Scene, hand: Morphology, opts: &DemoOptions) -> Result<Trial, DemoError> {
     let world = World::new(scene)?;
     let shape = hand.default_shape();
-    let mut config = PipelineConfig::new(shape);
-    config.adaptation = opts.adapt;
-    let mut pipeline = Pipeline::new(config);
-    for (i, o) in world.objects().iter().enumerate() {
-        pipeline.add_object_with_friction(
-            o.bvh.clone(),
-            world.pose(i),
-            Some(SurfaceFriction {
-                mu_static: o.friction.static_mu,
-                mu_dynamic: o.friction.dynamic_mu,
-                torsion: o.friction.torsional,
-            }),
-        );
-    }
+    let pipeline = pipeline_for(&world, hand, opts.adapt);
+    let config = *pipeline.config();
     let plan = script::plan(scene, &world, &shape)?;
     let params = OperatorParams {
         scale: config.grasper.scale,
@@ -115,6 +103,26 @@ fn build_trial(scene: &Scene, hand: Morphology, opts: &DemoOptions) -> Result<Tr
         },
     )?;
     Ok(Trial { tick, plan })
+}
+
+/// A pipeline whose proxies touch every object of `world` (with each object's own pad
+/// friction), shaped by `hand`'s θ_d.
+pub fn pipeline_for(world: &World, hand: Morphology, adaptation: bool) -> Pipeline {
+    let mut config = PipelineConfig::new(hand.default_shape());
+    config.adaptation = adaptation;
+    let mut pipeline = Pipeline::new(config);
+    for (i, o) in world.objects().iter().enumerate() {
+        pipeline.add_object_with_friction(
+            o.bvh.clone(),
+            world.pose(i),
+            Some(SurfaceFriction {
+                mu_static: o.friction.static_mu,
+                mu_dynamic: o.friction.dynamic_mu,
+                torsion: o.friction.torsional,
+            }),
+        );
+    }
+    pipeline
 }
 
 /// The lift trial as `bench --loop` runs it.

@@ -8,10 +8,8 @@
 //! original scene and reports how far the result is from what was recorded (determinism,
 //! or the effect of a code change).
 
-use super::demo::DemoError;
+use super::demo::{DemoError, pipeline_for};
 use crate::device::replay::ReplayDevice;
-use crate::grasp::pipeline::{Pipeline, PipelineConfig};
-use crate::grasp::proxy::SurfaceFriction;
 use crate::grasp::shape::Morphology;
 use crate::record::TickRecord;
 use crate::rt::safety::ForceLimiter;
@@ -32,24 +30,6 @@ pub struct RetargetReport {
     /// Largest change of an object position, mm (0 for kinematic retargeting).
     pub max_object_change_mm: f64,
     pub out: Option<PathBuf>,
-}
-
-fn pipeline_for(world: &World, hand: Morphology) -> Pipeline {
-    let mut config = PipelineConfig::new(hand.default_shape());
-    config.adaptation = false;
-    let mut p = Pipeline::new(config);
-    for (i, o) in world.objects().iter().enumerate() {
-        p.add_object_with_friction(
-            o.bvh.clone(),
-            world.pose(i),
-            Some(SurfaceFriction {
-                mu_static: o.friction.static_mu,
-                mu_dynamic: o.friction.dynamic_mu,
-                torsion: o.friction.torsional,
-            }),
-        );
-    }
-    p
 }
 
 fn hand_of(take: &Take, path: &Path) -> Result<Morphology, DemoError> {
@@ -112,7 +92,7 @@ fn rerun(
     let world = World::new(scene)?;
     let dt = 1.0 / take.header.rate_hz;
     if kinematic {
-        let mut pipeline = pipeline_for(&world, hand);
+        let mut pipeline = pipeline_for(&world, hand, false);
         let mut limiter = ForceLimiter::new(TickConfig::default().limits);
         for r in &take.frames {
             for (i, pose) in r.objects().iter().enumerate() {
@@ -126,7 +106,7 @@ fn rerun(
             sink(r, &n)?;
         }
     } else {
-        let pipeline = pipeline_for(&world, hand);
+        let pipeline = pipeline_for(&world, hand, false);
         let inputs = take.frames.iter().map(|r| r.input).collect();
         let device = Box::new(ReplayDevice::new("take replay", inputs));
         let mut tick = Tick::new(pipeline, world, device, TickConfig::default())?;

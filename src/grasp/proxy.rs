@@ -686,36 +686,11 @@ pub fn penetration_depth(p: DVec3, r: f64, objects: &[ProxyObject]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geom::TriMesh;
 
-    /// 10 cm cube centred on the origin, 12 triangles, outward winding.
+    /// 10 cm cube centred on the origin, 12 triangles.
     fn cube_object() -> Vec<ProxyObject> {
-        let h = 0.05;
-        let v: Vec<DVec3> = (0..8)
-            .map(|i| {
-                DVec3::new(
-                    if i & 1 == 0 { -h } else { h },
-                    if i & 2 == 0 { -h } else { h },
-                    if i & 4 == 0 { -h } else { h },
-                )
-            })
-            .collect();
-        let t = vec![
-            [0, 2, 3],
-            [0, 3, 1],
-            [4, 5, 7],
-            [4, 7, 6],
-            [0, 1, 5],
-            [0, 5, 4],
-            [2, 6, 7],
-            [2, 7, 3],
-            [0, 4, 6],
-            [0, 6, 2],
-            [1, 3, 7],
-            [1, 7, 5],
-        ];
-        let mesh = TriMesh::new(v, t, "cube").unwrap();
-        assert!(mesh.signed_volume() > 0.0);
+        let mesh = crate::geom::shapes::boxed(DVec3::splat(0.05), 1).unwrap();
+        assert_eq!(mesh.triangles.len(), 12);
         vec![ProxyObject::new(
             Arc::new(MeshBvh::build(mesh).unwrap()),
             Pose::IDENTITY,
