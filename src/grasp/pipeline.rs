@@ -75,7 +75,8 @@ pub struct PipelineOutput {
 }
 
 impl PipelineOutput {
-    fn empty(shape: HandShape) -> Self {
+    /// The output before any update: θ = `shape`, every fingertip at the origin, no contact.
+    pub fn empty(shape: HandShape) -> Self {
         Self {
             n: shape.n,
             grasper: Grasper {

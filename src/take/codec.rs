@@ -337,23 +337,10 @@ mod tests {
                 index: DVec3::Y,
                 index_dir: None,
             },
-            output: PipelineOutput {
-                n,
-                grasper: Grasper {
-                    pose: Pose::IDENTITY,
-                    aperture: 0.05,
-                    pointing: DVec3::NEG_Z,
-                },
-                held: None,
-                theta: shape,
-                adapted_object: None,
-                confidence: 0.0,
-                reference: [Pose::IDENTITY; MAX_FINGERS],
-                compliant: [Pose::IDENTITY; MAX_FINGERS],
-                contacts: [None; MAX_FINGERS],
-                wrenches: [Wrench::default(); MAX_FINGERS],
-                loads: [None; MAX_FINGERS],
-                device_forces: [DVec3::ZERO; 2],
+            output: {
+                let mut o = PipelineOutput::empty(shape);
+                o.grasper.aperture = 0.05;
+                o
             },
             applied_forces: [DVec3::ZERO; 2],
             object_count: m,
