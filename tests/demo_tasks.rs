@@ -189,3 +189,38 @@ fn a_hand_the_scene_does_not_declare_is_refused_in_one_line() {
         "{e}"
     );
 }
+
+#[test]
+fn adaptation_samples_a_first_grasp_and_shapes_the_recorded_one() {
+    let out = std::env::temp_dir().join(format!("graspxr-demo-{}-adapt", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let opts = DemoOptions {
+        scene: scenes().join("hourglass.toml"),
+        hand: Some(Morphology::Tripod),
+        adapt: true,
+        realtime: false,
+        out: out.clone(),
+        rate_hz: 1500.0,
+        haptics: true,
+        progress: false,
+    };
+    let report = demo::run(&opts).unwrap();
+    assert!(report.summary.adaptation);
+    let set = graspxr::grasp::adapt::SampleSet::load(out.join("samples-hourglass.json")).unwrap();
+    assert!(!set.samples.is_empty(), "no shaping samples were taken");
+    assert_eq!(set.prior.n, 3);
+    // The recorded take was shaped by the GPR: θ departs from θ_d somewhere near the object.
+    let take = Take::open(out.join("take.gxtake")).unwrap();
+    let prior = Morphology::Tripod.default_shape();
+    let departed = take.frames.iter().any(|r| {
+        r.output
+            .theta
+            .fingers()
+            .iter()
+            .zip(prior.fingers())
+            .any(|(a, b)| (a.phi - b.phi).abs() > 1e-4 || (a.rho - b.rho).abs() > 1e-5)
+    });
+    assert!(departed, "adaptation never changed θ");
+    assert!(report.summary.objects[0].max_height_m >= 0.10);
+    let _ = std::fs::remove_dir_all(&out);
+}
