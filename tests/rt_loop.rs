@@ -211,3 +211,49 @@ fn realtime_thread_publishes_records_and_obeys_stop() {
     assert!(done.stats.ticks >= received);
     assert_eq!(done.dropped_records, 0);
 }
+
+/// The whole tick with the real physics (rapier, patched so a steady-state step reuses its
+/// buffers; vendor/rapier3d-f64/VENDORED.md), in the lift scene while the hand holds the
+/// block: no heap allocation.
+#[test]
+fn lift_scene_ticks_with_rapier_do_not_allocate_while_holding() {
+    use graspxr::app::demo::{DemoOptions, build_trial_for_bench};
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/lift-block.toml");
+    let scene = graspxr::sim::Scene::load(&path).unwrap();
+    let opts = DemoOptions {
+        scene: path.clone(),
+        hand: Some(Morphology::Human),
+        adapt: false,
+        realtime: false,
+        out: std::env::temp_dir(),
+        rate_hz: 1500.0,
+        haptics: true,
+        progress: false,
+    };
+    let mut tick = build_trial_for_bench(&scene, Morphology::Human, &opts).unwrap();
+    let dt = 1.0 / 1500.0;
+    // Reach, close and lift (contacts appear and rapier's buffers grow), into the hold.
+    while !tick.device().phase_label().starts_with("hold") {
+        tick.step(dt);
+        assert!(tick.time() < 20.0, "never reached the hold");
+    }
+    for _ in 0..300 {
+        tick.step(dt);
+    }
+    let mut touching = 0usize;
+    let info = allocation_counter::measure(|| {
+        for _ in 0..1500 {
+            touching += tick.step(dt).output.fingers_in_contact();
+        }
+    });
+    assert_eq!(
+        info.count_total, 0,
+        "{} allocations in 1500 ticks",
+        info.count_total
+    );
+    assert!(
+        touching >= 1500 * 3,
+        "the hand held the block ({touching} finger-ticks in contact)"
+    );
+}
