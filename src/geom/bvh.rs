@@ -330,13 +330,7 @@ impl MeshBvh {
             }
             let node = &self.nodes[ni as usize];
             if node.count > 0 {
-                let first = node.first as usize;
-                let end = first + node.count as usize;
-                for (k, (t, sph)) in self.tris[first..end]
-                    .iter()
-                    .zip(&self.spheres[first..end])
-                    .enumerate()
-                {
+                for (tri, t, sph) in self.leaf(node) {
                     if sphere_beyond(sph, p, best_d) {
                         continue;
                     }
@@ -345,7 +339,7 @@ impl MeshBvh {
                     if d2 < best2 || (d2 == best2 && best.is_none()) {
                         best2 = d2;
                         best_d = d2.sqrt();
-                        best = Some(((first + k) as u32, q, f));
+                        best = Some((tri, q, f));
                     }
                 }
             } else {
@@ -399,6 +393,18 @@ impl MeshBvh {
             .is_some_and(|c| c.signed_distance(p) < 0.0)
     }
 
+    /// The triangles of a leaf: (leaf-order index, data, bounding sphere).
+    #[inline(always)]
+    fn leaf(&self, node: &Node) -> impl Iterator<Item = (u32, &Tri, &[f64; 4])> {
+        let first = node.first as usize;
+        let end = first + node.count as usize;
+        self.tris[first..end]
+            .iter()
+            .zip(&self.spheres[first..end])
+            .enumerate()
+            .map(move |(k, (t, s))| ((first + k) as u32, t, s))
+    }
+
     #[inline]
     fn feature_normal(&self, t: u32, f: Feature) -> DVec3 {
         let n = &self.normals[t as usize];
@@ -428,15 +434,10 @@ impl MeshBvh {
                 continue;
             }
             if node.count > 0 {
-                let first = node.first as usize;
-                for (k, t) in self.tris[first..first + node.count as usize]
-                    .iter()
-                    .enumerate()
-                {
+                for (tri, t, _) in self.leaf(node) {
                     let (q, f) = closest_point_on_triangle(centre, t.v[0], t.v[1], t.v[2]);
                     let d2 = (centre - q).length_squared();
                     if d2 <= r2 {
-                        let tri = (first + k) as u32;
                         count += 1;
                         visit(
                             tri,
@@ -491,13 +492,7 @@ impl MeshBvh {
                 continue;
             }
             if node.count > 0 {
-                let first = node.first as usize;
-                let end = first + node.count as usize;
-                for (k, (t, sph)) in self.tris[first..end]
-                    .iter()
-                    .zip(&self.spheres[first..end])
-                    .enumerate()
-                {
+                for (tri, t, sph) in self.leaf(node) {
                     if sphere_beyond(sph, mid, reach) {
                         continue;
                     }
@@ -506,7 +501,7 @@ impl MeshBvh {
                         && (th < best_t || best_tri == u32::MAX)
                     {
                         best_t = th;
-                        best_tri = (first + k) as u32;
+                        best_tri = tri;
                     }
                 }
             } else {
