@@ -102,6 +102,10 @@ struct ExportArgs {
     /// Scene the take was recorded in (for object meshes); default: assets/scenes/<scene>.toml.
     #[arg(long, value_name = "PATH")]
     scene: Option<PathBuf>,
+    /// Animate this glTF hand skin (WebXR/OpenXR joint names) instead of the procedural hand;
+    /// its fingers must match the take's hand (5 for human). IK frees the wrist for it.
+    #[arg(long, value_name = "HAND.glb")]
+    rig: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -280,7 +284,27 @@ fn export(args: ExportArgs) -> Result<()> {
             .hand
             .parse()
             .map_err(|e| anyhow::anyhow!("{}: {e}", args.take.display()))?;
-        graspxr::app::demo::export_animation(&take, hand, &world, glb)?;
+        match &args.rig {
+            None => graspxr::app::demo::export_animation(&take, hand, &world, glb)?,
+            Some(rig_path) => {
+                let rig = graspxr::hand::HandRig::from_gltf(rig_path)?;
+                if rig.fingers.len() != hand.fingers() {
+                    anyhow::bail!(
+                        "{}: the rig has {} fingers but the take's {hand} hand has {}; record the take with a matching --hand",
+                        rig_path.display(),
+                        rig.fingers.len(),
+                        hand.fingers()
+                    );
+                }
+                graspxr::app::demo::export_animation_with_rig(
+                    &take,
+                    &rig,
+                    graspxr::hand::WristMode::Free,
+                    &world,
+                    glb,
+                )?
+            }
+        }
         eprintln!("wrote {}", glb.display());
     }
     Ok(())

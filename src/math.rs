@@ -127,9 +127,99 @@ pub fn twist_swing(q: DQuat, axis: DVec3) -> (f64, DQuat) {
     (angle, swing.normalize())
 }
 
+/// The rigid transform `T` minimising `Σ |T·from_i − to_i|²` (Kabsch: SVD of the
+/// cross-covariance, with the reflection case turned into the nearest rotation), and the RMS
+/// residual in the units of the points. Used wherever two point sets name the same physical
+/// points in two frames: a rig's fingertips vs θ_d's reference tips (the wrist offset of an
+/// imported hand), haptic-device tips vs tracked controller tips (colocation calibration).
+/// `None` for fewer than 3 pairs, non-finite points, or collinear points (rotation about their
+/// line undetermined).
+pub fn rigid_fit(from: &[DVec3], to: &[DVec3]) -> Option<(Pose, f64)> {
+    let n = from.len();
+    if n < 3 || to.len() != n || from.iter().chain(to).any(|p| !p.is_finite()) {
+        return None;
+    }
+    let ca = from.iter().copied().sum::<DVec3>() / n as f64;
+    let cb = to.iter().copied().sum::<DVec3>() / n as f64;
+    let mut h = nalgebra::Matrix3::<f64>::zeros();
+    for (a, b) in from.iter().zip(to) {
+        let (a, b) = (*a - ca, *b - cb);
+        h += nalgebra::Vector3::new(a.x, a.y, a.z)
+            * nalgebra::Vector3::new(b.x, b.y, b.z).transpose();
+    }
+    let svd = h.svd(true, true);
+    let (u, v_t) = (svd.u?, svd.v_t?);
+    let s = svd.singular_values;
+    // Rank < 2: the points are (nearly) collinear.
+    if s[1] <= 1e-12 * s[0].max(1e-300) {
+        return None;
+    }
+    let mut d = nalgebra::Matrix3::<f64>::identity();
+    if (v_t.transpose() * u.transpose()).determinant() < 0.0 {
+        d[(2, 2)] = -1.0;
+    }
+    let r = v_t.transpose() * d * u.transpose();
+    let axes = DMat3::from_cols_array(&[
+        r[(0, 0)],
+        r[(1, 0)],
+        r[(2, 0)],
+        r[(0, 1)],
+        r[(1, 1)],
+        r[(2, 1)],
+        r[(0, 2)],
+        r[(1, 2)],
+        r[(2, 2)],
+    ]);
+    let rotation = DQuat::from_mat3(&axes).normalize();
+    let pose = Pose::new(rotation, cb - rotation * ca);
+    let sq: f64 = from
+        .iter()
+        .zip(to)
+        .map(|(a, b)| (pose.transform_point(*a) - *b).length_squared())
+        .sum();
+    Some((pose, (sq / n as f64).sqrt()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rigid_fit_recovers_a_known_transform() {
+        let truth = Pose::new(
+            DQuat::from_euler(glam::EulerRot::YXZ, 2.5, -0.4, 0.9),
+            DVec3::new(0.3, -1.2, 0.05),
+        );
+        let from = [
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(0.1, 0.0, 0.0),
+            DVec3::new(0.0, 0.2, 0.0),
+            DVec3::new(0.0, 0.0, 0.3),
+            DVec3::new(-0.1, 0.05, 0.07),
+        ];
+        let to: Vec<DVec3> = from.iter().map(|p| truth.transform_point(*p)).collect();
+        let (fit, rms) = rigid_fit(&from, &to).expect("fit");
+        assert!(rms < 1e-12, "{rms}");
+        assert!((fit.translation - truth.translation).length() < 1e-12);
+        assert!(fit.rotation.angle_between(truth.rotation) < 1e-12);
+        // Planar points (a mirror image is also a perfect fit) still give a proper rotation.
+        let planar = [DVec3::X, DVec3::Y, DVec3::new(1.0, 1.0, 0.0), DVec3::ZERO];
+        let to: Vec<DVec3> = planar.iter().map(|p| truth.transform_point(*p)).collect();
+        let (fit, rms) = rigid_fit(&planar, &to).expect("planar fit");
+        assert!(rms < 1e-12 && fit.rotation.angle_between(truth.rotation) < 1e-12);
+        // Noise gives the RMS residual, and degenerate inputs refuse.
+        let noisy: Vec<DVec3> = to
+            .iter()
+            .enumerate()
+            .map(|(i, p)| *p + DVec3::splat(if i % 2 == 0 { 1e-3 } else { -1e-3 }))
+            .collect();
+        let (_, rms) = rigid_fit(&planar, &noisy).expect("noisy fit");
+        assert!(rms > 1e-4 && rms < 2e-3, "{rms}");
+        assert!(rigid_fit(&planar[..2], &to[..2]).is_none());
+        let line = [DVec3::ZERO, DVec3::X, DVec3::X * 2.0];
+        assert!(rigid_fit(&line, &line).is_none());
+        assert!(rigid_fit(&[DVec3::NAN, DVec3::X, DVec3::Y], &planar[..3]).is_none());
+    }
 
     #[test]
     fn pose_inverse_round_trips() {

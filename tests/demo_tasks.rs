@@ -93,6 +93,9 @@ fn human_and_tripod_lift_and_hold_the_100g_and_300g_blocks() {
             s.sim_seconds
         );
         assert_eq!(validator_errors(&out.join("take.glb")), 0);
+        if hand == Morphology::Human {
+            imported_skin_animates_the_take(&take, &out);
+        }
         let json: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
                 .unwrap();
@@ -114,6 +117,42 @@ fn human_and_tripod_lift_and_hold_the_100g_and_300g_blocks() {
         }
         let _ = std::fs::remove_dir_all(&out);
     }
+}
+
+/// The shared WebXR hand skin animates a recorded human take: its exported GLB validates and
+/// its fingertips follow the compliant tips (free wrist: the skin's proportions are not θ_d's).
+fn imported_skin_animates_the_take(take: &Take, out: &Path) {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/hands/generic-hand-right.glb");
+    if !path.is_file() {
+        println!("SKIP imported skin: {} absent", path.display());
+        return;
+    }
+    let rig = graspxr::hand::HandRig::from_gltf(&path).expect("import");
+    let scene = Scene::load(&scenes().join("lift-block.toml")).unwrap();
+    let world = graspxr::sim::World::new(&scene).unwrap();
+    let glb = out.join("imported.glb");
+    demo::export_animation_with_rig(take, &rig, graspxr::hand::WristMode::Free, &world, &glb)
+        .expect("export with the imported skin");
+    assert_eq!(validator_errors(&glb), 0);
+    let frames = demo::hand_frames_with(take, &rig, 60.0, graspxr::hand::WristMode::Free);
+    let mut errors = Vec::new();
+    for (t, pose) in &frames {
+        let r = take.frames.iter().find(|r| r.time_s >= *t - 1e-9).unwrap();
+        for f in 0..5 {
+            let tip = rig.fingertip_world(pose, f).translation;
+            errors.push((tip - r.output.compliant[f].translation).length());
+        }
+    }
+    errors.sort_by(f64::total_cmp);
+    let p50 = errors[errors.len() / 2];
+    let p99 = errors[errors.len() * 99 / 100];
+    println!(
+        "imported skin tip error over the take: p50 {:.2} mm, p99 {:.2} mm",
+        p50 * 1e3,
+        p99 * 1e3
+    );
+    assert!(p50 <= 1e-3 && p99 <= 2e-3, "tip error p50 {p50} p99 {p99}");
 }
 
 #[test]

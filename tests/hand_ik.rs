@@ -212,30 +212,167 @@ fn free_wrist_never_worse_and_reaches_further() {
     }
 }
 
-/// Timing print (asserted loosely: debug builds and shared machines are slow; the release
-/// figure is what the docs quote).
+/// Warm starting is what makes per-frame IK cheap: along a smooth path each solve is a small
+/// correction (speed itself is measured by the benchmarks, not here).
 #[test]
-fn warm_solve_time_per_hand() {
+fn warm_solves_along_a_path_take_fewer_iterations_than_cold() {
     let rig = HandRig::procedural(Morphology::Human);
-    let mut ik = IkSolver::new(&rig);
-    let mut out = None;
     let frames = 300;
-    let start = std::time::Instant::now();
-    for k in 0..frames {
-        let t = k as f64 / frames as f64;
-        let g = Pose::new(
-            DQuat::from_rotation_y(0.5 * t),
-            DVec3::new(0.05 * t, 1.0, 0.0),
-        );
-        let tips = targets(Morphology::Human, g, 0.04 + 0.04 * t);
-        out = Some(ik.solve(&rig, &g, &tips[..5], WristMode::Fixed));
+    let mut mean = [0.0f64; 2];
+    for (slot, warm) in [(0, true), (1, false)] {
+        let mut ik = IkSolver::new(&rig);
+        let mut total = 0u32;
+        for k in 0..frames {
+            let t = k as f64 / frames as f64;
+            let g = Pose::new(
+                DQuat::from_rotation_y(0.5 * t),
+                DVec3::new(0.05 * t, 1.0, 0.0),
+            );
+            let tips = targets(Morphology::Human, g, 0.04 + 0.04 * t);
+            if !warm {
+                ik.reset();
+            }
+            let res = ik.solve(&rig, &g, &tips[..5], WristMode::Fixed);
+            assert!(res.tip_error_m[..5].iter().all(|&e| e <= 1e-3), "frame {k}");
+            if k > 0 {
+                total += res.iterations;
+            }
+        }
+        mean[slot] = total as f64 / (frames - 1) as f64;
     }
-    let per = start.elapsed().as_secs_f64() / frames as f64;
-    let res = out.expect("solved");
     println!(
-        "human warm solve: {:.1} µs/hand, last iterations {}",
-        per * 1e6,
-        res.iterations
+        "human: {:.2} iterations per frame warm, {:.2} cold",
+        mean[0], mean[1]
     );
-    assert!(per < 5e-3);
+    assert!(mean[0] < 0.8 * mean[1], "{mean:?}");
+}
+
+/// Fingertip targets a rig can certainly reach: forward kinematics of a smooth joint path
+/// inside the limits. IK with the wrist fixed must track them to 1 mm; this is the "wherever
+/// reachable" of §4.5 for rigs whose proportions do not match θ_d (imported skins).
+fn track_reachable_path(rig: &HandRig, seed: u64) -> f64 {
+    let mut rng = Rng(seed);
+    let n = rig.fingers.len();
+    let g = rng.pose();
+    let wrist = g.mul_pose(&rig.wrist_offset);
+    let mid: Vec<DVec3> = rig
+        .joints
+        .iter()
+        .map(|j| (j.limits.min + j.limits.max) * 0.5)
+        .collect();
+    let amp: Vec<DVec3> = rig
+        .joints
+        .iter()
+        .map(|j| (j.limits.max - j.limits.min) * 0.4)
+        .collect();
+    let phase: Vec<DVec3> = rig
+        .joints
+        .iter()
+        .map(|_| {
+            DVec3::new(
+                rng.range(0.0, 6.3),
+                rng.range(0.0, 6.3),
+                rng.range(0.0, 6.3),
+            )
+        })
+        .collect();
+    let mut ik = IkSolver::new(rig);
+    // Start the solver on the path's first pose's neighbourhood, as a take does after its
+    // first frames.
+    let mut worst = 0.0f64;
+    for k in 0..150 {
+        let t = k as f64 / 149.0 * std::f64::consts::TAU;
+        let angles: Vec<DVec3> = (0..rig.joints.len())
+            .map(|j| {
+                let s = DVec3::new(
+                    (t + phase[j].x).sin(),
+                    (t + phase[j].y).sin(),
+                    (t + phase[j].z).sin(),
+                );
+                rig.joints[j].limits.clamp(mid[j] + amp[j] * s)
+            })
+            .collect();
+        let truth = HandPose::from_angles(wrist, angles);
+        let tips: Vec<Pose> = (0..n).map(|f| rig.fingertip_world(&truth, f)).collect();
+        let res = ik.solve(rig, &g, &tips, WristMode::Fixed);
+        assert_within_limits(rig, &res.pose);
+        if k >= 3 {
+            worst = worst.max(res.tip_error_m[..n].iter().cloned().fold(0.0, f64::max));
+        }
+    }
+    worst
+}
+
+#[test]
+fn reachable_targets_are_tracked_within_1mm() {
+    for m in Morphology::ALL {
+        let rig = HandRig::procedural(m);
+        let worst = track_reachable_path(&rig, 0x1234_5678 + m.fingers() as u64);
+        println!(
+            "{m}: worst tip error on a reachable path {:.3} mm",
+            worst * 1e3
+        );
+        assert!(worst <= 1e-3, "{m}: {worst}");
+    }
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/hands");
+    if !dir.is_dir() {
+        println!("SKIP imported hands: {} absent", dir.display());
+        return;
+    }
+    for side in ["left", "right"] {
+        let rig =
+            HandRig::from_gltf(&dir.join(format!("generic-hand-{side}.glb"))).expect("import");
+        for seed in [1u64, 2, 3] {
+            let worst = track_reachable_path(&rig, 0xabcd_0000 + seed);
+            println!(
+                "{side} hand seed {seed}: worst tip error {:.3} mm",
+                worst * 1e3
+            );
+            assert!(worst <= 1e-3, "{side} seed {seed}: {worst}");
+        }
+    }
+}
+
+/// The imported WebXR hand's proportions are not θ_d's: its wrist offset is fitted on import
+/// so θ_d's reference tips are reachable over the middle of the aperture range with the wrist
+/// fixed, and over most of it with the wrist free (the guessed offset missed by 30–36 mm).
+#[test]
+fn imported_hand_wrist_offset_is_fitted_to_theta_d() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/assets/hands/generic-hand-right.glb");
+    if !path.is_file() {
+        println!("SKIP: {} absent", path.display());
+        return;
+    }
+    let rig = HandRig::from_gltf(&path).expect("import");
+    let g = Pose::from_translation(DVec3::new(0.0, 1.0, 0.0));
+    for mode in [WristMode::Fixed, WristMode::Free] {
+        let mut ik = IkSolver::new(&rig);
+        let mut rows = Vec::new();
+        for k in 0..=12 {
+            let r = 0.09 - 0.005 * k as f64;
+            let tips = targets(Morphology::Human, g, r);
+            let mut res = ik.solve(&rig, &g, &tips[..5], mode);
+            for _ in 0..2 {
+                res = ik.solve(&rig, &g, &tips[..5], mode);
+            }
+            let worst = res.tip_error_m[..5].iter().cloned().fold(0.0, f64::max);
+            rows.push((r, worst));
+        }
+        println!(
+            "{mode:?}: {:?}",
+            rows.iter()
+                .map(|(r, e)| format!("{:.0}mm:{:.1}", r * 1e3, e * 1e3))
+                .collect::<Vec<_>>()
+        );
+        let mid = rows
+            .iter()
+            .filter(|(r, _)| (0.05..=0.055 + 1e-9).contains(r));
+        for (r, e) in mid {
+            assert!(*e <= 1e-3, "{mode:?} aperture {r}: {e}");
+        }
+        let all = rows.iter().map(|(_, e)| *e).fold(0.0, f64::max);
+        let bound = if mode == WristMode::Free { 3e-3 } else { 10e-3 };
+        assert!(all <= bound, "{mode:?}: worst {all}");
+    }
 }

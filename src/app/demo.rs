@@ -387,8 +387,26 @@ pub fn export_animation(
     world: &World,
     path: &Path,
 ) -> Result<(), DemoError> {
-    let rig = HandRig::procedural(hand);
-    let frames = hand_frames(take, &rig, 60.0);
+    export_animation_with_rig(
+        take,
+        &HandRig::procedural(hand),
+        WristMode::Fixed,
+        world,
+        path,
+    )
+}
+
+/// [`export_animation`] with any rig, e.g. an imported glTF skin ([`HandRig::from_gltf`]),
+/// whose proportions may need the free wrist (`hand::wrist_fit` docs).
+pub fn export_animation_with_rig(
+    take: &Take,
+    rig: &HandRig,
+    wrist: WristMode,
+    world: &World,
+    path: &Path,
+) -> Result<(), DemoError> {
+    let rig = rig.clone();
+    let frames = hand_frames_with(take, &rig, 60.0, wrist);
     let tracks: Vec<crate::take::export_gltf::ObjectTrack> = world
         .objects()
         .iter()
@@ -419,16 +437,21 @@ fn sample(take: &Take, fps: f64) -> impl Iterator<Item = &TickRecord> {
 
 /// The hand pose q (§4.5) for each exported frame, from the compliant fingertips.
 pub fn hand_frames(take: &Take, rig: &HandRig, fps: f64) -> Vec<(f64, HandPose)> {
+    hand_frames_with(take, rig, fps, WristMode::Fixed)
+}
+
+/// [`hand_frames`] with a chosen wrist mode.
+pub fn hand_frames_with(
+    take: &Take,
+    rig: &HandRig,
+    fps: f64,
+    wrist: WristMode,
+) -> Vec<(f64, HandPose)> {
     let mut ik = IkSolver::new(rig);
     sample(take, fps)
         .map(|r| {
             let out = &r.output;
-            let result = ik.solve(
-                rig,
-                &out.grasper.pose,
-                &out.compliant[..out.n],
-                WristMode::Fixed,
-            );
+            let result = ik.solve(rig, &out.grasper.pose, &out.compliant[..out.n], wrist);
             (r.time_s, result.pose)
         })
         .collect()

@@ -20,6 +20,7 @@ use glam::{DMat3, DMat4, DQuat, DVec3};
 
 use super::procedural::human_wrist_offset;
 use super::rig::{FingerChain, HandRig, Joint, JointLimits, SkinnedMesh, pose_to_mat4};
+use super::wrist_fit::fit_wrist_offset;
 use crate::grasp::shape::Morphology;
 use crate::math::Pose;
 
@@ -396,12 +397,13 @@ impl HandRig {
                 }
             })
             .collect();
-        let rig = HandRig {
+        let mut rig = HandRig {
             morphology: Morphology::Human,
             joints,
             wrist: 0,
             fingers,
-            // WebXR wrist axes are the procedural ones turned by π about Y (−Z distal).
+            // Placeholder until the fit below: the procedural wrist turned into WebXR axes
+            // (−Z distal = the procedural +Z turned by π about Y).
             wrist_offset: human_wrist_offset().mul_pose(&Pose::new(
                 DQuat::from_rotation_y(std::f64::consts::PI),
                 DVec3::ZERO,
@@ -409,6 +411,10 @@ impl HandRig {
             mesh,
         };
         rig.validate().map_err(invalid)?;
+        // The artist's proportions decide where the wrist must sit for θ_d (wrist_fit docs).
+        if let Some(fit) = fit_wrist_offset(&rig, &Morphology::Human.default_shape()) {
+            rig.wrist_offset = fit.offset;
+        }
         Ok(rig)
     }
 }

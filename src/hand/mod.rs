@@ -5,7 +5,9 @@ pub mod gltf_skin;
 pub mod ik;
 pub mod procedural;
 pub mod rig;
+pub mod wrist_fit;
 
 pub use gltf_skin::HandError;
 pub use ik::{IkResult, IkSolver, WristMode};
 pub use rig::{FingerChain, HandPose, HandRig, Joint, JointLimits, SkinnedMesh};
+pub use wrist_fit::{WristFit, fit_wrist_offset};
