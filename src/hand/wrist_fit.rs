@@ -117,7 +117,7 @@ pub fn fit_wrist_offset(rig: &HandRig, shape: &HandShape) -> Option<WristFit> {
             } else {
                 w.rotation
             };
-            q = q + wq;
+            q += wq;
         }
         let k = FIT_APERTURES.len() as f64;
         trial.wrist_offset = Pose::new(q.normalize(), t / k);
