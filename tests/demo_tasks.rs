@@ -136,23 +136,46 @@ fn imported_skin_animates_the_take(take: &Take, out: &Path) {
         .expect("export with the imported skin");
     assert_eq!(validator_errors(&glb), 0);
     let frames = demo::hand_frames_with(take, &rig, 60.0, graspxr::hand::WristMode::Free);
-    let mut errors = Vec::new();
+    // Whole take, and the grasp (any finger in contact), where the tips matter most.
+    let (mut all, mut grasp) = (Vec::new(), Vec::new());
     for (t, pose) in &frames {
         let r = take.frames.iter().find(|r| r.time_s >= *t - 1e-9).unwrap();
+        let touching = r.output.contacts[..5].iter().any(|c| c.is_some());
         for f in 0..5 {
             let tip = rig.fingertip_world(pose, f).translation;
-            errors.push((tip - r.output.compliant[f].translation).length());
+            let e = (tip - r.output.compliant[f].translation).length();
+            all.push(e);
+            if e > 2e-3 && std::env::var("SKINDBG").is_ok() {
+                eprintln!(
+                    "t {t:.3} finger {f} err {:.1} mm aperture {:.1} mm phase {}",
+                    e * 1e3,
+                    r.output.grasper.aperture * 1e3,
+                    r.phase
+                );
+            }
+            if touching {
+                grasp.push(e);
+            }
         }
     }
-    errors.sort_by(f64::total_cmp);
-    let p50 = errors[errors.len() / 2];
-    let p99 = errors[errors.len() * 99 / 100];
+    let pct = |v: &mut Vec<f64>, q: usize| {
+        v.sort_by(f64::total_cmp);
+        v[(v.len() - 1) * q / 100]
+    };
+    let (p50, p99) = (pct(&mut all, 50), pct(&mut all, 99));
+    let (g50, g99) = (pct(&mut grasp, 50), pct(&mut grasp, 99));
     println!(
-        "imported skin tip error over the take: p50 {:.2} mm, p99 {:.2} mm",
+        "imported skin tip error: whole take p50 {:.2} / p99 {:.2} mm; while touching p50 {:.2} / p99 {:.2} mm",
         p50 * 1e3,
-        p99 * 1e3
+        p99 * 1e3,
+        g50 * 1e3,
+        g99 * 1e3
     );
-    assert!(p50 <= 1e-3 && p99 <= 2e-3, "tip error p50 {p50} p99 {p99}");
+    assert!(!grasp.is_empty());
+    assert!(
+        p50 <= 1e-3 && p99 <= 1.5e-3 && g99 <= 1.5e-3,
+        "tip error p50 {p50} p99 {p99}, while touching p99 {g99}"
+    );
 }
 
 #[test]
@@ -205,6 +228,27 @@ fn every_shipped_scene_runs_with_every_declared_hand() {
                 "{file} {hand}: {} mm",
                 s.max_penetration_mm
             );
+            // Every declared hand does the scene's task: targets go up and stay in the hand.
+            if scene.task.kind != graspxr::sim::TaskKind::Scratch {
+                for name in &scene.task.targets {
+                    let o = s.objects.iter().find(|o| &o.name == name).unwrap();
+                    let need = if scene.task.kind == graspxr::sim::TaskKind::Lift {
+                        scene.task.lift_height_m
+                    } else {
+                        0.05
+                    };
+                    assert!(
+                        o.max_height_m >= need,
+                        "{file} {hand}: {name} rose {:.3} m of {need}",
+                        o.max_height_m
+                    );
+                    assert!(
+                        o.slip_mm <= 5.0,
+                        "{file} {hand}: {name} slipped {} mm",
+                        o.slip_mm
+                    );
+                }
+            }
             let _ = std::fs::remove_dir_all(&out);
         }
     }

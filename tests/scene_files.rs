@@ -317,3 +317,44 @@ fn concave_mesh_object_is_decomposed_and_keeps_its_mass() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn preshapes_override_theta_d_per_hand_and_bad_ones_are_refused_at_their_line() {
+    let text = format!(
+        "{GOOD}\n[[task.preshape]]\nhand = \"pinch\"\nphi_deg = [0.0, 170.0]\nrho_m = [-0.005, 0.0]\n"
+    );
+    let s = Scene::from_toml(&text, Path::new("scenes/ok.toml")).expect("valid preshape");
+    let shape = s.task.shape_for(Morphology::Pinch);
+    assert_eq!(shape.n, 2);
+    assert!((shape.fingers[1].phi - 170f64.to_radians()).abs() < 1e-12);
+    assert_eq!(shape.fingers[0].rho, -0.005);
+    assert_eq!(shape.fingers[1].sigma, 0.5, "unset fields keep θ_d");
+    // A hand without a preshape keeps θ_d.
+    assert_eq!(
+        s.task.shape_for(Morphology::Human),
+        Morphology::Human.default_shape()
+    );
+    for (bad, what) in [
+        (
+            "hand = \"pinch\"\nphi_deg = [0.0]",
+            "needs 2 finite numbers",
+        ),
+        (
+            "hand = \"pinch\"\nsigma = [0.5, -0.5]",
+            "sigma must be positive",
+        ),
+        ("hand = \"octopus\"", "unknown hand"),
+        ("hand = \"pinch\"\nphi = [0.0, 1.0]", "unknown field"),
+    ] {
+        let e = error_of(&format!("{GOOD}\n[[task.preshape]]\n{bad}\n"));
+        assert!(e.contains(what), "{bad}: {e}");
+        assert!(
+            e.starts_with("scenes/broken.toml:"),
+            "has a line and column: {e}"
+        );
+    }
+    let twice = format!(
+        "{GOOD}\n[[task.preshape]]\nhand = \"pinch\"\n\n[[task.preshape]]\nhand = \"pinch\"\n"
+    );
+    assert!(error_of(&twice).contains("two task.preshape entries"));
+}

@@ -8,6 +8,7 @@
 use super::script::{self, Plan};
 use super::summary::{ObjectInfo, Summary, SummaryContext, summarize};
 use crate::device::sim::{OperatorParams, ScriptedOperator};
+use crate::grasp::HandShape;
 use crate::grasp::adapt::{Gpr, Hyper, SampleSet};
 use crate::grasp::pipeline::{Pipeline, PipelineConfig};
 use crate::grasp::proxy::SurfaceFriction;
@@ -77,8 +78,8 @@ struct Trial {
 
 fn build_trial(scene: &Scene, hand: Morphology, opts: &DemoOptions) -> Result<Trial, DemoError> {
     let world = World::new(scene)?;
-    let shape = hand.default_shape();
-    let pipeline = pipeline_for(&world, hand, opts.adapt);
+    let shape = scene.task.shape_for(hand);
+    let pipeline = pipeline_for(&world, shape, opts.adapt);
     let config = *pipeline.config();
     let plan = script::plan(scene, &world, &shape)?;
     let params = OperatorParams {
@@ -106,9 +107,9 @@ fn build_trial(scene: &Scene, hand: Morphology, opts: &DemoOptions) -> Result<Tr
 }
 
 /// A pipeline whose proxies touch every object of `world` (with each object's own pad
-/// friction), shaped by `hand`'s θ_d.
-pub fn pipeline_for(world: &World, hand: Morphology, adaptation: bool) -> Pipeline {
-    let mut config = PipelineConfig::new(hand.default_shape());
+/// friction), shaped by `shape` (the scene's pre-shape or θ_d: [`crate::sim::Task::shape_for`]).
+pub fn pipeline_for(world: &World, shape: HandShape, adaptation: bool) -> Pipeline {
+    let mut config = PipelineConfig::new(shape);
     config.adaptation = adaptation;
     let mut pipeline = Pipeline::new(config);
     for (i, o) in world.objects().iter().enumerate() {
@@ -201,7 +202,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
                 last_sample_t = r.time_s;
             }
         }
-        let shape = hand.default_shape();
+        let shape = scene.task.shape_for(hand);
         let name = trial.tick.physics.objects()[target].name.clone();
         let mut set = SampleSet::new(name.clone(), hand.name(), shape, Hyper::default());
         set.samples = samples;
@@ -295,7 +296,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
             bvh: o.bvh.clone(),
         })
         .collect();
-    let plan = script::plan(&scene, &world, &hand.default_shape())?;
+    let plan = script::plan(&scene, &world, &scene.task.shape_for(hand))?;
     let hold_windows = hold_windows(&records, &plan);
     let surface = match scene.task.kind {
         crate::sim::TaskKind::Scratch => plan.contact_pair.map(|(s, _)| s),
@@ -451,7 +452,32 @@ pub fn hand_frames_with(
     sample(take, fps)
         .map(|r| {
             let out = &r.output;
-            let result = ik.solve(rig, &out.grasper.pose, &out.compliant[..out.n], wrist);
+            let tips = &out.compliant[..out.n];
+            let mut result = ik.solve(rig, &out.grasper.pose, tips, wrist);
+            // The free wrist converges over a few warm solves; export can afford them.
+            for _ in 0..8 {
+                if wrist == WristMode::Fixed
+                    || result.tip_error_m[..out.n].iter().all(|&e| e <= 5e-4)
+                {
+                    break;
+                }
+                result = ik.solve(rig, &out.grasper.pose, tips, wrist);
+            }
+            // Still short by more than a millimetre: the warm start may have drifted into a
+            // configuration that cannot reach (wrist and fingers both at odds); a cold solve
+            // from the rest pose may find the reachable one. Keep whichever lands closer.
+            let worst = |e: &[f64]| e.iter().cloned().fold(0.0, f64::max);
+            if worst(&result.tip_error_m[..out.n]) > 1e-3 {
+                let mut cold = IkSolver::new(rig);
+                let mut alt = cold.solve(rig, &out.grasper.pose, tips, wrist);
+                for _ in 0..16 {
+                    alt = cold.solve(rig, &out.grasper.pose, tips, wrist);
+                }
+                if worst(&alt.tip_error_m[..out.n]) < worst(&result.tip_error_m[..out.n]) {
+                    ik = cold;
+                    result = alt;
+                }
+            }
             (r.time_s, result.pose)
         })
         .collect()

@@ -92,7 +92,7 @@ fn rerun(
     let world = World::new(scene)?;
     let dt = 1.0 / take.header.rate_hz;
     if kinematic {
-        let mut pipeline = pipeline_for(&world, hand, false);
+        let mut pipeline = pipeline_for(&world, scene.task.shape_for(hand), false);
         let mut limiter = ForceLimiter::new(TickConfig::default().limits);
         for r in &take.frames {
             for (i, pose) in r.objects().iter().enumerate() {
@@ -106,7 +106,7 @@ fn rerun(
             sink(r, &n)?;
         }
     } else {
-        let pipeline = pipeline_for(&world, hand, false);
+        let pipeline = pipeline_for(&world, scene.task.shape_for(hand), false);
         let inputs = take.frames.iter().map(|r| r.input).collect();
         let device = Box::new(ReplayDevice::new("take replay", inputs));
         let mut tick = Tick::new(pipeline, world, device, TickConfig::default())?;

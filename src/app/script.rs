@@ -110,6 +110,7 @@ pub fn plan(scene: &Scene, world: &World, shape: &HandShape) -> Result<Plan, Pla
         TaskKind::Lift | TaskKind::Tap => {
             for (trial, &k) in targets.iter().enumerate() {
                 let (grasp, height) = grasp_point(k);
+                let grasp = stationary_height(world, k, grasp, height, grasp_axis);
                 let width = width_along(world, k, grasp, grasp_axis);
                 let open = aperture_for_radius(shape, 0.5 * width.min(0.3) + OPEN_MARGIN_M);
                 let above = grasp + DVec3::Y * (0.5 * height + 0.06);
@@ -295,6 +296,33 @@ pub fn plan(scene: &Scene, world: &World, shape: &HandShape) -> Result<Plan, Pla
 
 /// Width of object `k` along `axis` through the world point `at`: the distance between the
 /// surfaces a thin ray meets coming in from either side (the bounding box if a ray misses).
+/// Moves a grasp point vertically (within the middle 40 % of the object's `height`) to where
+/// the width across the grasp axis is stationary, preferring the starting height among
+/// equals. Why: pads press along the surface normal, and where the width changes with height
+/// the normals tilt: above a lying cylinder's equator the squeeze pushes the object down and
+/// out of the hand as soon as the table stops holding it (the watermelon-seed effect that made
+/// the hammer roll out of every hand), below it the squeeze would lift the object off the
+/// fingers' tips. At an equator, a waist or a flat side the normals are horizontal.
+fn stationary_height(world: &World, k: usize, at: DVec3, height: f64, axis: DVec3) -> DVec3 {
+    const STEPS: usize = 40;
+    let base = at.y - 0.55 * height;
+    let y_at = |i: usize| base + height * (0.3 + 0.4 * i as f64 / STEPS as f64);
+    let widths: Vec<f64> = (0..=STEPS)
+        .map(|i| width_along(world, k, DVec3::new(at.x, y_at(i), at.z), axis))
+        .collect();
+    let dy = 0.4 * height / STEPS as f64;
+    let mut best = (f64::INFINITY, at.y);
+    for i in 1..STEPS {
+        let slope = ((widths[i + 1] - widths[i - 1]) / (2.0 * dy)).abs();
+        // 0.05 of slope per height-fraction away from the start: a flat side keeps 55 %.
+        let cost = slope + 0.05 * (y_at(i) - at.y).abs() / height;
+        if cost < best.0 {
+            best = (cost, y_at(i));
+        }
+    }
+    DVec3::new(at.x, best.1, at.z)
+}
+
 fn width_along(world: &World, k: usize, at: DVec3, axis: DVec3) -> f64 {
     let o = &world.objects()[k];
     let pose = world.pose(k);

@@ -89,6 +89,12 @@ pub struct OperatorParams {
     /// Closest the thumb and index pads can come: real fingertips have thickness, and with
     /// them nearly touching the grasp axis (eq 4) is ill-conditioned.
     pub min_aperture: f64,
+    /// Lateral compliance of the grasping hand, m/(N·s): while gripping, the hand drifts along
+    /// the grasp axis with the net force felt along it, as a person's hand settles around an
+    /// object instead of shoving it sideways. Without it a grasp whose fingers push unequally
+    /// (a claw's two fingers against one thumb) holds only while the table's friction takes
+    /// the imbalance, and rolls off the moment the object is lifted.
+    pub centering_gain: f64,
 }
 
 impl Default for OperatorParams {
@@ -105,6 +111,7 @@ impl Default for OperatorParams {
             grasp_axis: DVec3::X,
             grip_gain: 0.01,
             min_aperture: 0.02,
+            centering_gain: 0.02,
         }
     }
 }
@@ -138,6 +145,8 @@ pub struct ScriptedOperator {
     time: f64,
     /// Intent at the start of the current step (MoveTo interpolates from it).
     from_centre: DVec3,
+    /// Accumulated lateral settling of the grip (see [`OperatorParams::centering_gain`]).
+    comply: DVec3,
     from_aperture: f64,
     centre: DVec3,
     aperture: f64,
@@ -158,6 +167,7 @@ impl ScriptedOperator {
             step_time: 0.0,
             time: 0.0,
             from_centre: centre,
+            comply: DVec3::ZERO,
             from_aperture: aperture,
             centre,
             aperture,
@@ -188,7 +198,7 @@ impl ScriptedOperator {
                 .get(self.step)
                 .map_or_else(|| "done".to_string(), |(l, _)| l.clone()),
             time_s: self.time,
-            centre_intent: self.centre,
+            centre_intent: self.centre + self.comply,
             aperture_intent: self.aperture,
             grip_target: self.grip,
             felt_squeeze_n: self.squeeze(),
@@ -224,7 +234,7 @@ impl ScriptedOperator {
 
     /// Intended thumb and index positions for the current intent.
     fn targets(&self) -> [DVec3; 2] {
-        let c = self.centre / self.params.scale;
+        let c = (self.centre + self.comply) / self.params.scale;
         let half = self.axis() * (0.5 * self.aperture);
         [c + half, c - half]
     }
@@ -307,11 +317,21 @@ impl ScriptedOperator {
             }
             Step::Release { aperture, duration } => {
                 self.grip = None;
+                self.comply = DVec3::ZERO;
                 let tau = (self.step_time / duration.max(dt)).min(1.0);
                 self.aperture = self.from_aperture + (aperture - self.from_aperture) * tau;
                 tau >= 1.0
             }
         };
+        // While closing on or gripping an object, the hand settles along the grasp axis.
+        if self.grip.is_some() || matches!(step, Step::Close { .. }) {
+            let e = self.axis();
+            let net = (self.force[0] + self.force[1]).dot(e);
+            if net.is_finite() {
+                self.comply += e * (self.params.centering_gain * net * dt);
+                self.comply = self.comply.clamp_length_max(0.05);
+            }
+        }
         // Grip regulation continues through lift, hold and place.
         if let Some(target) = self.grip {
             let err = target - self.squeeze();

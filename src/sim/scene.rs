@@ -10,6 +10,7 @@
 //! soft-finger proxies can touch it like anything else, e.g. to scratch it (Task 2).
 
 use super::schema::{RawFriction, RawGround, RawObject, RawScene, RawShape, RawTask, RawTaskKind};
+use crate::grasp::HandShape;
 use crate::grasp::shape::Morphology;
 use crate::math::Pose;
 use glam::{DQuat, DVec3, EulerRot};
@@ -158,6 +159,19 @@ pub struct Task {
     pub surface: Option<String>,
     /// Tap: the fixed object to tap on.
     pub platform: Option<String>,
+    /// Authored pre-shapes θ per hand (`[[task.preshape]]`); hands without one use θ_d.
+    pub preshapes: Vec<(Morphology, HandShape)>,
+}
+
+impl Task {
+    /// θ for `hand` on this task: the scene's pre-shape, else the morphology's θ_d. It is also
+    /// the prior mean of adaptation (eq 18), so GPR shaping starts from it.
+    pub fn shape_for(&self, hand: Morphology) -> HandShape {
+        self.preshapes
+            .iter()
+            .find(|(m, _)| *m == hand)
+            .map_or_else(|| hand.default_shape(), |(_, s)| *s)
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -700,6 +714,62 @@ impl Checker<'_> {
             }
             None => 1.0,
         };
+        let mut preshapes: Vec<(Morphology, HandShape)> = Vec::new();
+        for p in &t.preshape {
+            let here = Some(p.hand.span().start);
+            let hand: Morphology = p.hand.get_ref().parse().map_err(|_| {
+                self.at(
+                    here,
+                    format!(
+                        "unknown hand `{}` in task.preshape; use one of human, tripod, claw, pinch",
+                        p.hand.get_ref()
+                    ),
+                )
+            })?;
+            if preshapes.iter().any(|(m, _)| *m == hand) {
+                return Err(self.at(
+                    here,
+                    format!("two task.preshape entries for `{hand}`; keep one"),
+                ));
+            }
+            let mut shape = hand.default_shape();
+            let n = shape.n;
+            let fields: [(&Option<Spanned<Vec<f64>>>, &str); 4] = [
+                (&p.phi_deg, "phi_deg"),
+                (&p.sigma, "sigma"),
+                (&p.rho_m, "rho_m"),
+                (&p.z_m, "z_m"),
+            ];
+            for (k, (field, name)) in fields.into_iter().enumerate() {
+                let Some(v) = field else { continue };
+                let values = v.get_ref();
+                if values.len() != n || values.iter().any(|x| !x.is_finite()) {
+                    return Err(self.at(
+                        Some(v.span().start),
+                        format!(
+                            "task.preshape.{name} for `{hand}` needs {n} finite numbers (one per finger: {}), got {}",
+                            hand.finger_names().join(", "),
+                            values.len()
+                        ),
+                    ));
+                }
+                if k == 1 && values.iter().any(|&x| x <= 0.0) {
+                    return Err(self.at(
+                        Some(v.span().start),
+                        "task.preshape.sigma must be positive (the share of the aperture each fingertip moves)",
+                    ));
+                }
+                for (f, &x) in shape.fingers.iter_mut().zip(values) {
+                    match k {
+                        0 => f.phi = x.to_radians(),
+                        1 => f.sigma = x,
+                        2 => f.rho = x,
+                        _ => f.z = x,
+                    }
+                }
+            }
+            preshapes.push((hand, shape));
+        }
         Ok(Task {
             kind,
             targets,
@@ -707,6 +777,7 @@ impl Checker<'_> {
             hold_s,
             surface,
             platform,
+            preshapes,
         })
     }
 }

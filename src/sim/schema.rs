@@ -122,6 +122,19 @@ pub(crate) struct RawTask {
     pub hold_s: Option<Spanned<f64>>,
     pub surface: Option<Spanned<String>>,
     pub platform: Option<Spanned<String>>,
+    #[serde(default)]
+    pub preshape: Vec<RawPreshape>,
+}
+
+/// `[[task.preshape]]`: the animator's θ for one hand on this scene (eq 5–7 parameters).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawPreshape {
+    pub hand: Spanned<String>,
+    pub phi_deg: Option<Spanned<Vec<f64>>>,
+    pub sigma: Option<Spanned<Vec<f64>>>,
+    pub rho_m: Option<Spanned<Vec<f64>>>,
+    pub z_m: Option<Spanned<Vec<f64>>>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
