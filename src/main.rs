@@ -272,12 +272,13 @@ fn export(args: ExportArgs) -> Result<()> {
         let scene_path = args
             .scene
             .unwrap_or_else(|| shipped_scene(&format!("{}.toml", take.header.scene)));
-        let scene = graspxr::sim::Scene::load(&scene_path).with_context(|| {
-            format!(
-                "the take's scene `{}` (give it with --scene)",
-                take.header.scene
-            )
-        })?;
+        let scene =
+            graspxr::app::retarget::scene_for_take(&take, &scene_path).with_context(|| {
+                format!(
+                    "the take's scene `{}` (give it with --scene)",
+                    take.header.scene
+                )
+            })?;
         let world = graspxr::sim::World::new(&scene)?;
         let hand: graspxr::grasp::shape::Morphology = take
             .header

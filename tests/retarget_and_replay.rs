@@ -58,6 +58,23 @@ fn write_ball(path: &Path, r: f64) {
     std::fs::write(path, s).unwrap();
 }
 
+/// Vertex count of the mesh on the exported node `name`.
+fn exported_vertices(glb: &Path, name: &str) -> usize {
+    let doc = gltf::Gltf::open(glb).expect("exported GLB parses");
+    let node = doc
+        .nodes()
+        .find(|n| n.name() == Some(name))
+        .unwrap_or_else(|| panic!("no node {name}"));
+    let mesh = node.mesh().expect("object node has a mesh");
+    mesh.primitives()
+        .map(|p| {
+            p.get(&gltf::Semantic::Positions)
+                .expect("positions")
+                .count()
+        })
+        .sum()
+}
+
 #[test]
 fn retargeted_takes_are_valid_and_replay_is_exact() {
     let dir = std::env::temp_dir().join(format!("graspxr-retarget-{}", std::process::id()));
@@ -130,6 +147,29 @@ fn retargeted_takes_are_valid_and_replay_is_exact() {
                 .iter()
                 .all(|p| p.is_finite())
         }));
+        // The new take remembers the swap, so export draws (and replay touches) the ball.
+        let pawn = t2.header.objects.iter().find(|o| o.name == "pawn").unwrap();
+        assert_eq!(
+            pawn.mesh.as_deref().map(|m| m.canonicalize().unwrap()),
+            Some(ball.canonicalize().unwrap())
+        );
+        if !dynamic {
+            let glb = dir.join("kinematic.glb");
+            ok(&graspxr(&[
+                "export",
+                out2.to_str().unwrap(),
+                "--glb",
+                glb.to_str().unwrap(),
+            ]));
+            let ball_vertices = graspxr::geom::load::load_mesh(&ball)
+                .unwrap()
+                .vertices
+                .len();
+            assert_eq!(exported_vertices(&glb, "pawn"), ball_vertices);
+            let replayed = ok(&graspxr(&["replay", out2.to_str().unwrap(), "--json"]));
+            let r: serde_json::Value = serde_json::from_str(&replayed).unwrap();
+            assert_eq!(r["frames"].as_u64(), Some(t2.frames.len() as u64));
+        }
     }
 
     // A swap naming an object the scene lacks is a one-line error.

@@ -144,6 +144,7 @@ fn header(scene: &Scene, hand: Morphology, world: &World, rate_hz: f64) -> TakeH
             name: o.name.clone(),
             mass_kg: o.mass_kg,
             fixed: o.body == BodyKind::Fixed,
+            mesh: None,
         })
         .collect();
     h

@@ -67,6 +67,21 @@ pub fn swap_objects(scene: &mut Scene, swaps: &[(String, PathBuf)]) -> Result<()
     Ok(())
 }
 
+/// The scene a take was recorded against: `scene_path` with the object swaps a retargeted
+/// take records in its header (so exporting, replaying or retargeting it again sees the
+/// objects the fingers actually touched).
+pub fn scene_for_take(take: &Take, scene_path: &Path) -> Result<Scene, DemoError> {
+    let mut scene = Scene::load(scene_path)?;
+    let swaps: Vec<(String, PathBuf)> = take
+        .header
+        .objects
+        .iter()
+        .filter_map(|o| o.mesh.clone().map(|m| (o.name.clone(), m)))
+        .collect();
+    swap_objects(&mut scene, &swaps)?;
+    Ok(scene)
+}
+
 fn compare(a: &TickRecord, b: &TickRecord, report: &mut RetargetReport) {
     for i in 0..a.output.n.min(b.output.n) {
         let d = (a.output.compliant[i].translation - b.output.compliant[i].translation).length();
@@ -130,9 +145,14 @@ pub fn retarget(
 ) -> Result<RetargetReport, DemoError> {
     let take = Take::open(take_path)?;
     let hand = hand_of(&take, take_path)?;
-    let mut scene = Scene::load(scene_path)?;
+    let mut scene = scene_for_take(&take, scene_path)?;
     swap_objects(&mut scene, swaps)?;
     let mut header = take.header.clone();
+    for (name, mesh) in swaps {
+        if let Some(o) = header.objects.iter_mut().find(|o| &o.name == name) {
+            o.mesh = Some(std::path::absolute(mesh).unwrap_or_else(|_| mesh.clone()));
+        }
+    }
     header.notes = format!(
         "retargeted ({}) from {}: {}",
         if dynamic { "dynamic" } else { "kinematic" },
@@ -164,7 +184,7 @@ pub fn retarget(
 pub fn replay(take_path: &Path, scene_path: &Path) -> Result<RetargetReport, DemoError> {
     let take = Take::open(take_path)?;
     let hand = hand_of(&take, take_path)?;
-    let scene = Scene::load(scene_path)?;
+    let scene = scene_for_take(&take, scene_path)?;
     let mut report = RetargetReport {
         frames: 0,
         max_tip_change_mm: 0.0,

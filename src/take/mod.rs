@@ -58,6 +58,10 @@ pub struct TakeObject {
     pub mass_kg: f64,
     /// Static scenery (table, fixture) rather than a dynamic body.
     pub fixed: bool,
+    /// Mesh file that replaced the scene's shape for this object (a retargeted take, §6.1),
+    /// absolute; export, replay and further retargeting rebuild the object from it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<std::path::PathBuf>,
 }
 
 impl TakeHeader {

@@ -48,16 +48,19 @@ pub fn header() -> TakeHeader {
             name: "cube".into(),
             mass_kg: 0.1,
             fixed: false,
+            mesh: None,
         },
         TakeObject {
             name: "mug handle".into(),
             mass_kg: 0.25,
             fixed: false,
+            mesh: None,
         },
         TakeObject {
             name: "table".into(),
             mass_kg: 0.0,
             fixed: true,
+            mesh: None,
         },
     ];
     h.notes = "synthetic".into();
