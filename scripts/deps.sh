@@ -4,8 +4,8 @@
 # Sourced by scripts/run.sh and scripts/test.sh; later features add packages to the lists.
 set -euo pipefail
 
-# Build: a C toolchain for -sys crates and pkg-config.
-GRASPXR_BUILD_PACKAGES=(gcc pkg-config)
+# Build: a C toolchain for -sys crates and pkg-config; ALSA headers for kira's cpal backend.
+GRASPXR_BUILD_PACKAGES=(gcc pkg-config libasound2-dev)
 # Tests and runtime: nothing beyond the build yet.
 GRASPXR_TEST_PACKAGES=()
 

@@ -11,6 +11,7 @@
 #![deny(unsafe_code)]
 
 pub mod app;
+pub mod audio;
 pub mod bench;
 pub mod device;
 pub mod geom;

@@ -17,6 +17,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Render a take's contact audio (a click per contact onset, friction while sliding) to WAV.
+    Audio(AudioArgs),
     /// Measure the grasp core: proxy, whole tick, GPR and BVH build (CPU time per update).
     Bench(BenchArgs),
     /// A scripted animator performs the scene's task; writes a take, take.glb, forces.csv
@@ -28,6 +30,18 @@ enum Command {
     Retarget(RetargetArgs),
     /// Re-run a take's inputs through the current pipeline and physics; report the difference.
     Replay(ReplayArgs),
+}
+
+#[derive(Args)]
+struct AudioArgs {
+    /// The take file.
+    take: PathBuf,
+    /// The WAV file to write (16-bit stereo).
+    #[arg(long, value_name = "FILE.wav")]
+    out: PathBuf,
+    /// Sample rate, Hz.
+    #[arg(long, default_value_t = 48_000)]
+    rate: u32,
 }
 
 #[derive(Args)]
@@ -139,6 +153,7 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Audio(args) => audio(args),
         Command::Bench(args) => bench(args),
         Command::Demo(args) => demo(args),
         Command::Export(args) => export(args),
@@ -178,6 +193,36 @@ fn retarget(args: RetargetArgs) -> Result<()> {
         r.max_tip_change_mm,
         r.max_force_change_n,
         r.max_object_change_mm
+    );
+    Ok(())
+}
+
+fn audio(args: AudioArgs) -> Result<()> {
+    let take = graspxr::take::format::Take::open(&args.take)?;
+    let masses: Vec<f64> = take
+        .header
+        .objects
+        .iter()
+        .map(|o| if o.fixed { 0.0 } else { o.mass_kg })
+        .collect();
+    let start = std::time::Instant::now();
+    let r = graspxr::audio::render_records(
+        &take.frames,
+        &masses,
+        args.rate,
+        0.25,
+        graspxr::audio::AudioParams::default(),
+    )
+    .with_context(|| format!("rendering the audio of {}", args.take.display()))?;
+    let render_s = start.elapsed().as_secs_f64();
+    graspxr::audio::write_wav(&args.out, &r.samples, r.sample_rate)?;
+    println!(
+        "wrote {} ({:.2} s at {} Hz, {} clicks; rendered in {:.3} s)",
+        args.out.display(),
+        r.duration_s(),
+        r.sample_rate,
+        r.clicks,
+        render_s
     );
     Ok(())
 }
