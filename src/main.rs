@@ -199,21 +199,16 @@ fn retarget(args: RetargetArgs) -> Result<()> {
 
 fn audio(args: AudioArgs) -> Result<()> {
     let take = graspxr::take::format::Take::open(&args.take)?;
-    let masses: Vec<f64> = take
-        .header
-        .objects
-        .iter()
-        .map(|o| if o.fixed { 0.0 } else { o.mass_kg })
-        .collect();
+    if take.truncated {
+        eprintln!(
+            "{}: the take ends in a damaged chunk; rendering the {} frames before it",
+            args.take.display(),
+            take.frames.len()
+        );
+    }
     let start = std::time::Instant::now();
-    let r = graspxr::audio::render_records(
-        &take.frames,
-        &masses,
-        args.rate,
-        0.25,
-        graspxr::audio::AudioParams::default(),
-    )
-    .with_context(|| format!("rendering the audio of {}", args.take.display()))?;
+    let r = graspxr::app::demo::render_contact_audio(&take, args.rate)
+        .with_context(|| format!("rendering the audio of {}", args.take.display()))?;
     let render_s = start.elapsed().as_secs_f64();
     graspxr::audio::write_wav(&args.out, &r.samples, r.sample_rate)?;
     println!(

@@ -399,3 +399,43 @@ fn no_sound_card_gives_one_warning_and_a_silent_instance() {
     // either way, constructing it is not an error.
     let _live = ContactAudio::live(AudioParams::default());
 }
+
+#[test]
+fn a_takes_audio_is_written_as_wav_and_reads_back() {
+    use graspxr::take::TakeHeader;
+    use graspxr::take::format::Take;
+    let mut header = TakeHeader::new("unit-test", "pinch", 1, TICK_HZ);
+    header.objects = vec![graspxr::take::TakeObject {
+        name: "table".into(),
+        mass_kg: 0.0,
+        fixed: true,
+    }];
+    let take = Take {
+        header,
+        frames: records(&[FingerScript::touch(100, 0.2)], 300),
+        truncated: false,
+    };
+    let r = graspxr::app::demo::render_contact_audio(&take, 44_100).unwrap();
+    assert_eq!(r.clicks, 1);
+    let dir = std::env::temp_dir().join(format!("graspxr-audio-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("contact.wav");
+    graspxr::audio::write_wav(&path, &r.samples, r.sample_rate).unwrap();
+    let mut wav = hound::WavReader::open(&path).unwrap();
+    let spec = wav.spec();
+    assert_eq!(
+        (spec.channels, spec.sample_rate, spec.bits_per_sample),
+        (2, 44_100, 16)
+    );
+    let samples: Vec<i16> = wav.samples::<i16>().map(Result::unwrap).collect();
+    assert_eq!(samples.len(), r.samples.len());
+    // 0.299 s of records + 0.25 s tail.
+    assert!(
+        (r.duration_s() - 0.549).abs() < 1e-3,
+        "{} s",
+        r.duration_s()
+    );
+    let peak = samples.iter().map(|s| s.unsigned_abs()).max().unwrap();
+    assert!(peak > 1000, "peak {peak}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -59,6 +59,8 @@ pub enum DemoError {
         declared: String,
         asked: String,
     },
+    #[error(transparent)]
+    Audio(#[from] crate::audio::AudioError),
     #[error("{path}: {why}")]
     Io { path: String, why: String },
 }
@@ -323,12 +325,17 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     export_animation(&take, hand, &world, &glb)?;
     let csv = opts.out.join("forces.csv");
     crate::take::export_csv::export_csv(&take, &csv, 100.0)?;
+    // Contact audio of the whole take, offline: ~0.15 s for a 20 s take in a debug build.
+    let wav = opts.out.join("contact.wav");
+    let audio = render_contact_audio(&take, 48_000)?;
+    crate::audio::write_wav(&wav, &audio.samples, audio.sample_rate)?;
 
     let summary_path = opts.out.join("summary.json");
     for (k, p) in [
         ("take", &take_path),
         ("glb", &glb),
         ("csv", &csv),
+        ("wav", &wav),
         ("summary", &summary_path),
     ] {
         summary
@@ -378,6 +385,23 @@ pub fn hold_windows(records: &[TickRecord], plan: &Plan) -> Vec<(usize, (f64, f6
             span.filter(|_| object != usize::MAX).map(|w| (object, w))
         })
         .collect()
+}
+
+/// The take's contact audio (clicks and friction, see [`crate::audio`]) rendered offline,
+/// with a quarter second after the last record for the sounds to ring out.
+pub fn render_contact_audio(
+    take: &Take,
+    sample_rate: u32,
+) -> Result<crate::audio::OfflineRender, crate::audio::AudioError> {
+    // Fixed scenery counts as infinitely heavy for the impact impulse.
+    let masses: Vec<f64> = take
+        .header
+        .objects
+        .iter()
+        .map(|o| if o.fixed { 0.0 } else { o.mass_kg })
+        .collect();
+    let params = crate::audio::AudioParams::default();
+    crate::audio::render_records(&take.frames, &masses, sample_rate, 0.25, params)
 }
 
 /// IK per exported frame (60 fps) and the glTF export of hand and objects.
