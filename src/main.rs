@@ -219,6 +219,12 @@ fn audio(args: AudioArgs) -> Result<()> {
         r.clicks,
         render_s
     );
+    for (i, f) in r.fingers.iter().enumerate() {
+        println!(
+            "  finger {i}: {} onsets (max impulse {:.2e} N·s), audible sliding {:.2} s (peak F_n·v_t {:.3} W)",
+            f.onsets, f.max_impulse_ns, f.sliding_s, f.peak_drive_w
+        );
+    }
     Ok(())
 }
 

@@ -319,6 +319,10 @@ fn a_finger_carried_by_a_moving_object_does_not_slide() {
     // The object (and the proxy stuck to it) translates at 0.5 m/s and turns: no slide.
     let mut recs = records(&[FingerScript::pressing(2.0, (0, 0, 0.0))], 100);
     for r in &mut recs {
+        // Even where the friction model flags a slip, only motion over the surface counts.
+        if let Some(c) = r.output.contacts[0].as_mut() {
+            c.sliding = true;
+        }
         let t = r.time_s;
         let pose = Pose::new(
             glam::DQuat::from_rotation_y(2.0 * t),
@@ -438,4 +442,23 @@ fn a_takes_audio_is_written_as_wav_and_reads_back() {
     let peak = samples.iter().map(|s| s.unsigned_abs()).max().unwrap();
     assert!(peak > 1000, "peak {peak}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn creep_of_a_stuck_proxy_is_silent() {
+    // The proxy creeps at 0.5 mm/s under 3 N while the friction model says it sticks.
+    let mut recs = records(&[FingerScript::pressing(3.0, (0, 300, 0.0005))], 300);
+    for r in &mut recs {
+        if let Some(c) = r.output.contacts[0].as_mut() {
+            c.sliding = false;
+        }
+    }
+    let mut x = ContactEventExtractor::new(ExtractorParams::default());
+    assert!(
+        recs.iter()
+            .all(|r| x.update(r).fingers[0].slide.drive_w() == 0.0)
+    );
+    let r = render_records(&recs, &[0.0], RATE, 0.1, AudioParams::default()).unwrap();
+    assert_eq!(r.rms(0.0, r.duration_s()), 0.0);
+    assert_eq!(r.fingers[0].sliding_s, 0.0);
 }

@@ -19,8 +19,12 @@
 //! is a roughly constant fraction of that power, so the drive is `F_n · v_t` (watts per unit
 //! μ): the normal force on the fingertip (its wrench projected on the outward normal) times the
 //! speed of the proxy over the surface, measured in the touched object's frame so a finger
-//! that holds a moving object firmly does not "slide". A stuck proxy keeps its place on the
-//! object, so its drive is zero without consulting the stick/slip flag (which chatters).
+//! that holds a moving object firmly does not "slide". The drive counts only on ticks the
+//! friction model itself calls kinetic (`ProxyContact::sliding`): a stuck proxy still creeps
+//! by tens of µm/s as it is re-projected onto a faceted surface under a firm grip, and in the
+//! lift demo that creep covered 30–40 % of each finger's ticks (an audible hiss during a still
+//! hold) while the model's slips covered 0.5–4 %. The flag flickers in stick-slip, which is what
+//! rubbing sounds like; the level smoothing in `ContactAudio` turns it into roughness.
 
 use crate::grasp::MAX_FINGERS;
 use crate::math::Pose;
@@ -82,7 +86,8 @@ impl Slide {
 pub struct FingerEvents {
     pub in_contact: bool,
     pub onset: Option<Onset>,
-    /// Zero unless the finger was in contact with the same object in both records.
+    /// Zero unless the finger was in contact with the same object in both records and the
+    /// proxy slipped (dynamic friction) this record.
     pub slide: Slide,
     /// The finger left contact.
     pub released: bool,
@@ -220,8 +225,8 @@ impl ContactEventExtractor {
                 });
                 continue;
             }
-            // Same object in both records: the proxy's motion over the surface.
-            let (Some(now), Some(then)) = (now_pose, prev_pose) else {
+            // Same object in both records: the proxy's motion over the surface, if it slipped.
+            let (Some(now), Some(then), true) = (now_pose, prev_pose, c.sliding) else {
                 continue;
             };
             let here = now.inverse_transform_point(out.compliant[i].translation);

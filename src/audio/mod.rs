@@ -20,7 +20,9 @@ pub use contact_audio::ContactAudio;
 pub use events::{
     ContactEventExtractor, ContactEvents, ExtractorParams, FingerEvents, Onset, Slide,
 };
-pub use offline::{OfflineBackend, OfflineRender, OfflineSettings, render_records, write_wav};
+pub use offline::{
+    FingerStats, OfflineBackend, OfflineRender, OfflineSettings, render_records, write_wav,
+};
 
 #[cfg(doc)]
 use crate::record::TickRecord;

@@ -7,6 +7,7 @@
 //! record k is fed to [`ContactAudio`], the output is rendered up to the sample of record k's
 //! time, so what record k triggers starts at that sample (within one block).
 
+use super::synth::slide_level_db;
 use super::{AudioError, AudioParams, ContactAudio};
 use crate::record::TickRecord;
 use kira::backend::{Backend, Renderer};
@@ -83,6 +84,20 @@ pub struct OfflineRender {
     /// Seconds of the take's time at sample 0.
     pub start_time_s: f64,
     pub clicks: u64,
+    /// What each finger did over the take (index = finger).
+    pub fingers: Vec<FingerStats>,
+}
+
+/// One finger's contact events over a rendered take.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FingerStats {
+    pub onsets: u32,
+    /// Largest impact impulse estimate, N·s.
+    pub max_impulse_ns: f64,
+    /// Time with an audible slide drive (above the friction floor), s.
+    pub sliding_s: f64,
+    /// Largest slide drive `F_n · v_t`, W.
+    pub peak_drive_w: f64,
 }
 
 impl OfflineRender {
@@ -155,17 +170,36 @@ pub fn render_records(
             done = frame;
         }
     };
+    let mut fingers = vec![FingerStats::default(); crate::grasp::MAX_FINGERS];
+    let mut n = 0;
+    let mut last_t = t0;
     for r in records {
         let at = ((r.time_s - t0) * rate).round().max(0.0) as usize;
         render_to(&mut audio, at);
-        audio.update(r);
+        let events = audio.update(r);
+        n = n.max(events.n);
+        let dt = (r.time_s - last_t).max(0.0);
+        last_t = r.time_s;
+        for (s, ev) in fingers.iter_mut().zip(events.fingers()) {
+            if let Some(o) = ev.onset {
+                s.onsets += 1;
+                s.max_impulse_ns = s.max_impulse_ns.max(o.impulse_ns);
+            }
+            let drive = ev.slide.drive_w();
+            s.peak_drive_w = s.peak_drive_w.max(drive);
+            if slide_level_db(&params, drive).is_some() {
+                s.sliding_s += dt;
+            }
+        }
     }
+    fingers.truncate(n);
     render_to(&mut audio, total);
     Ok(OfflineRender {
         sample_rate,
         samples,
         start_time_s: t0,
         clicks: audio.clicks_played(),
+        fingers,
     })
 }
 
