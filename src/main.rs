@@ -37,8 +37,11 @@ struct AudioArgs {
     /// The take file.
     take: PathBuf,
     /// The WAV file to write (16-bit stereo).
-    #[arg(long, value_name = "FILE.wav")]
-    out: PathBuf,
+    #[arg(long, value_name = "FILE.wav", required_unless_present = "play")]
+    out: Option<PathBuf>,
+    /// Play the take's contact audio through the sound card at its recorded pace.
+    #[arg(long)]
+    play: bool,
     /// Sample rate, Hz.
     #[arg(long, default_value_t = 48_000)]
     rate: u32,
@@ -206,14 +209,34 @@ fn audio(args: AudioArgs) -> Result<()> {
             take.frames.len()
         );
     }
+    if args.play {
+        use graspxr::audio::{AudioParams, ContactAudio, playback};
+        let mut live = ContactAudio::live(AudioParams::default());
+        live.set_object_masses(&graspxr::app::demo::take_masses(&take));
+        eprintln!(
+            "playing {} ({:.1} s)",
+            args.take.display(),
+            take.duration_s()
+        );
+        if !playback::play_records(
+            &mut live,
+            &take.frames,
+            std::time::Duration::from_millis(300),
+        ) {
+            eprintln!("no sound output: nothing played");
+        }
+    }
+    let Some(out) = args.out else {
+        return Ok(());
+    };
     let start = std::time::Instant::now();
     let r = graspxr::app::demo::render_contact_audio(&take, args.rate)
         .with_context(|| format!("rendering the audio of {}", args.take.display()))?;
     let render_s = start.elapsed().as_secs_f64();
-    graspxr::audio::write_wav(&args.out, &r.samples, r.sample_rate)?;
+    graspxr::audio::write_wav(&out, &r.samples, r.sample_rate)?;
     println!(
         "wrote {} ({:.2} s at {} Hz, {} clicks; rendered in {:.3} s)",
-        args.out.display(),
+        out.display(),
         r.duration_s(),
         r.sample_rate,
         r.clicks,

@@ -393,6 +393,12 @@ fn no_sound_card_gives_one_warning_and_a_silent_instance() {
         .count();
     assert_eq!(onsets, 1);
     assert_eq!(audio.clicks_played(), 0);
+    // Live playback of a take on it returns at once, having played nothing.
+    assert!(!graspxr::audio::playback::play_records(
+        &mut audio,
+        &recs,
+        std::time::Duration::from_secs(3600)
+    ));
     assert_eq!(
         AUDIO_WARNINGS.load(Ordering::SeqCst),
         1,

@@ -393,15 +393,17 @@ pub fn render_contact_audio(
     take: &Take,
     sample_rate: u32,
 ) -> Result<crate::audio::OfflineRender, crate::audio::AudioError> {
-    // Fixed scenery counts as infinitely heavy for the impact impulse.
-    let masses: Vec<f64> = take
-        .header
+    let params = crate::audio::AudioParams::default();
+    crate::audio::render_records(&take.frames, &take_masses(take), sample_rate, 0.25, params)
+}
+
+/// Object masses of a take for contact audio; fixed scenery as 0 (infinitely heavy).
+pub fn take_masses(take: &Take) -> Vec<f64> {
+    take.header
         .objects
         .iter()
         .map(|o| if o.fixed { 0.0 } else { o.mass_kg })
-        .collect();
-    let params = crate::audio::AudioParams::default();
-    crate::audio::render_records(&take.frames, &masses, sample_rate, 0.25, params)
+        .collect()
 }
 
 /// IK per exported frame (60 fps) and the glTF export of hand and objects.

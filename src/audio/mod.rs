@@ -10,10 +10,12 @@
 //!   through cpal when live, [`offline::OfflineBackend`] for tests and `graspxr audio`. With
 //!   no sound card it logs one warning and stays silent: audio never stops a session.
 //! - [`offline`]: the offline backend and whole-take rendering to WAV.
+//! - [`playback`]: feeding recorded records to live audio at their own pace.
 
 pub mod contact_audio;
 pub mod events;
 pub mod offline;
+pub mod playback;
 pub mod synth;
 
 pub use contact_audio::ContactAudio;
