@@ -3,6 +3,8 @@
 //!
 //! The extractor reads successive [`TickRecord`]s (every tick of a take, or the display
 //! thread's snapshots at frame rate: it only needs the time between the two it compares).
+//! Fed every tick it sees every onset and slip; fed snapshots it samples them, so a contact
+//! shorter than a frame is missed and slips are heard where a snapshot lands on one.
 //!
 //! **Impact impulse.** The soft-finger proxy has no inertia and the force model adds no
 //! damping at onset (see `grasp::force`), so the force in the first ticks of a contact says

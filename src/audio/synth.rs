@@ -91,12 +91,12 @@ pub fn click_frames(sample_rate: u32, finger: usize) -> Vec<Frame> {
     let sr = f64::from(sample_rate);
     let len = (CLICK_S * sr).round() as usize;
     let mut noise = Noise::new(0xC11C + finger as u64);
-    let mut hp = BandPass::new(sr, 5000.0, 0.5);
+    let mut bright = BandPass::new(sr, 5000.0, 0.5);
     let w = std::f64::consts::TAU * click_hz(finger) / sr;
     let raw: Vec<f64> = (0..len)
         .map(|k| {
             let t = k as f64 / sr;
-            let burst = hp.process(noise.next()) * (-t / 0.001).exp();
+            let burst = bright.process(noise.next()) * (-t / 0.001).exp();
             // A 0.2 ms rise keeps the very first sample from being a full-scale step.
             let rise = (t / 0.0002).min(1.0);
             rise * (0.6 * (w * k as f64).sin() * (-t / 0.003).exp() + 0.8 * burst)
