@@ -234,13 +234,15 @@ fn audio(args: AudioArgs) -> Result<()> {
         .with_context(|| format!("rendering the audio of {}", args.take.display()))?;
     let render_s = start.elapsed().as_secs_f64();
     graspxr::audio::write_wav(&out, &r.samples, r.sample_rate)?;
+    let write_s = start.elapsed().as_secs_f64() - render_s;
     println!(
-        "wrote {} ({:.2} s at {} Hz, {} clicks; rendered in {:.3} s)",
+        "wrote {} ({:.2} s at {} Hz, {} clicks; rendered in {:.3} s, written in {:.3} s)",
         out.display(),
         r.duration_s(),
         r.sample_rate,
         r.clicks,
-        render_s
+        render_s,
+        write_s
     );
     for (i, f) in r.fingers.iter().enumerate() {
         println!(
