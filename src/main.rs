@@ -17,6 +17,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Render a take's contact audio (a click per contact onset, friction while sliding) to WAV.
+    Audio(AudioArgs),
     /// Measure the grasp core: proxy, whole tick, GPR and BVH build (CPU time per update).
     Bench(BenchArgs),
     /// A scripted animator performs the scene's task; writes a take, take.glb, forces.csv
@@ -28,6 +30,21 @@ enum Command {
     Retarget(RetargetArgs),
     /// Re-run a take's inputs through the current pipeline and physics; report the difference.
     Replay(ReplayArgs),
+}
+
+#[derive(Args)]
+struct AudioArgs {
+    /// The take file.
+    take: PathBuf,
+    /// The WAV file to write (16-bit stereo).
+    #[arg(long, value_name = "FILE.wav", required_unless_present = "play")]
+    out: Option<PathBuf>,
+    /// Play the take's contact audio through the sound card at its recorded pace.
+    #[arg(long)]
+    play: bool,
+    /// Sample rate, Hz.
+    #[arg(long, default_value_t = 48_000)]
+    rate: u32,
 }
 
 #[derive(Args)]
@@ -143,6 +160,7 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Audio(args) => audio(args),
         Command::Bench(args) => bench(args),
         Command::Demo(args) => demo(args),
         Command::Export(args) => export(args),
@@ -183,6 +201,59 @@ fn retarget(args: RetargetArgs) -> Result<()> {
         r.max_force_change_n,
         r.max_object_change_mm
     );
+    Ok(())
+}
+
+fn audio(args: AudioArgs) -> Result<()> {
+    let take = graspxr::take::format::Take::open(&args.take)?;
+    if take.truncated {
+        eprintln!(
+            "{}: the take ends in a damaged chunk; rendering the {} frames before it",
+            args.take.display(),
+            take.frames.len()
+        );
+    }
+    if args.play {
+        use graspxr::audio::{AudioParams, ContactAudio, playback};
+        let mut live = ContactAudio::live(AudioParams::default());
+        live.set_object_masses(&graspxr::app::demo::take_masses(&take));
+        eprintln!(
+            "playing {} ({:.1} s)",
+            args.take.display(),
+            take.duration_s()
+        );
+        if !playback::play_records(
+            &mut live,
+            &take.frames,
+            std::time::Duration::from_millis(300),
+        ) {
+            eprintln!("no sound output: nothing played");
+        }
+    }
+    let Some(out) = args.out else {
+        return Ok(());
+    };
+    let start = std::time::Instant::now();
+    let r = graspxr::app::demo::render_contact_audio(&take, args.rate)
+        .with_context(|| format!("rendering the audio of {}", args.take.display()))?;
+    let render_s = start.elapsed().as_secs_f64();
+    graspxr::audio::write_wav(&out, &r.samples, r.sample_rate)?;
+    let write_s = start.elapsed().as_secs_f64() - render_s;
+    println!(
+        "wrote {} ({:.2} s at {} Hz, {} clicks; rendered in {:.3} s, written in {:.3} s)",
+        out.display(),
+        r.duration_s(),
+        r.sample_rate,
+        r.clicks,
+        render_s,
+        write_s
+    );
+    for (i, f) in r.fingers.iter().enumerate() {
+        println!(
+            "  finger {i}: {} onsets (max impulse {:.2e} N·s), audible sliding {:.2} s (peak F_n·v_t {:.3} W)",
+            f.onsets, f.max_impulse_ns, f.sliding_s, f.peak_drive_w
+        );
+    }
     Ok(())
 }
 
