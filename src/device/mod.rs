@@ -8,6 +8,7 @@
 //! device: a backend must zero its output when dropped and must never act on a force older
 //! than its own watchdog, so a stalled loop cannot leave a finger pushed.
 
+pub mod mouse;
 pub mod replay;
 pub mod sim;
 
