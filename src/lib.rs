@@ -22,3 +22,4 @@ pub mod record;
 pub mod rt;
 pub mod sim;
 pub mod take;
+pub mod ui;

@@ -1,0 +1,182 @@
+//! What the panel shows and edits, and what it asks the app to do.
+
+use std::collections::VecDeque;
+use std::path::PathBuf;
+
+use crate::grasp::adapt::Hyper;
+use crate::grasp::shape::Morphology;
+use crate::grasp::{HandShape, MAX_FINGERS};
+
+/// Overlays the renderer draws on top of the hand and scene (each toggleable live).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Overlays {
+    /// Reference fingertips h_i (eq 7) as ghosts.
+    pub reference_ghosts: bool,
+    /// The proxy spheres h̃_i (eq 9).
+    pub proxies: bool,
+    /// Contact force arrows, length ∝ newtons (eq 10).
+    pub force_arrows: bool,
+    /// The grasper frame g (eq 4).
+    pub grasper_frame: bool,
+    /// Friction cones at the contacts.
+    pub friction_cones: bool,
+    /// GPR confidence as a tint of the hand (eq 18's variance).
+    pub confidence_tint: bool,
+}
+
+impl Default for Overlays {
+    fn default() -> Self {
+        Self {
+            reference_ghosts: true,
+            proxies: false,
+            force_arrows: true,
+            grasper_frame: false,
+            friction_cones: false,
+            confidence_tint: false,
+        }
+    }
+}
+
+/// How the desktop window presents the stereo pair.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum DisplayMode {
+    #[default]
+    Mono,
+    SideBySide,
+    Anaglyph,
+}
+
+impl DisplayMode {
+    pub const ALL: [DisplayMode; 3] = [
+        DisplayMode::Mono,
+        DisplayMode::SideBySide,
+        DisplayMode::Anaglyph,
+    ];
+
+    pub fn label(self) -> &'static str {
+        match self {
+            DisplayMode::Mono => "mono",
+            DisplayMode::SideBySide => "side-by-side stereo",
+            DisplayMode::Anaglyph => "anaglyph",
+        }
+    }
+}
+
+/// One shaping sample (eq 15) as listed in the panel.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SampleRow {
+    /// Context c: grasper position in the object frame, metres.
+    pub context: [f64; 3],
+    /// Mean |θ − θ_d| over the fingers' φ, radians (how much this sample reshapes the hand).
+    pub phi_change: f64,
+}
+
+/// Replay of a take: where the scrubber is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReplayState {
+    pub duration_s: f64,
+    pub position_s: f64,
+    pub playing: bool,
+}
+
+/// The loop's health, from its statistics snapshot.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct LoopStatus {
+    pub rate_hz: f64,
+    pub jitter_p99_us: f64,
+    pub tick_p99_us: f64,
+    pub contacts: usize,
+    pub device: &'static str,
+}
+
+/// Everything the panel displays and edits. The app refreshes the read-only parts
+/// (status, forces, samples, takes) from snapshots each frame.
+#[derive(Clone, Debug)]
+pub struct UiModel {
+    pub hand: Morphology,
+    /// θ being edited; a change emits [`UiAction::SetShape`].
+    pub shape: HandShape,
+    pub adaptation: bool,
+    pub hyper: Hyper,
+    pub haptics: bool,
+    pub overlays: Overlays,
+    pub display: DisplayMode,
+    /// Objects (by name) and their shaping samples.
+    pub samples: Vec<(String, Vec<SampleRow>)>,
+    /// Which object "add sample" and the sample list refer to.
+    pub selected_object: usize,
+    pub recording: bool,
+    pub takes: Vec<PathBuf>,
+    pub replay: Option<ReplayState>,
+    /// Recent per-finger normal force magnitudes, newtons (oldest first), for the plot.
+    pub forces: [VecDeque<f32>; MAX_FINGERS],
+    /// Samples of history kept per finger.
+    pub force_history: usize,
+    pub status: LoopStatus,
+}
+
+impl UiModel {
+    pub fn new(hand: Morphology, shape: HandShape) -> Self {
+        Self {
+            hand,
+            shape,
+            adaptation: false,
+            hyper: Hyper::default(),
+            haptics: true,
+            overlays: Overlays::default(),
+            display: DisplayMode::Mono,
+            samples: Vec::new(),
+            selected_object: 0,
+            recording: false,
+            takes: Vec::new(),
+            replay: None,
+            forces: Default::default(),
+            force_history: 600,
+            status: LoopStatus::default(),
+        }
+    }
+
+    /// Appends one frame's per-finger normal forces to the plot history.
+    pub fn push_forces(&mut self, forces: &[f64]) {
+        for (hist, f) in self.forces.iter_mut().zip(forces) {
+            hist.push_back(if f.is_finite() { *f as f32 } else { 0.0 });
+            while hist.len() > self.force_history {
+                hist.pop_front();
+            }
+        }
+    }
+}
+
+/// What the panel asks the app to do.
+#[derive(Clone, Debug, PartialEq)]
+pub enum UiAction {
+    SetShape(HandShape),
+    /// Back to the morphology's θ_d.
+    ResetShape,
+    SetAdaptation(bool),
+    SetHyper(Hyper),
+    /// Fit the hyperparameters by marginal likelihood (off the real-time thread).
+    FitHyper,
+    /// Record a shaping sample (eq 15) from the current compliant tips on the selected object.
+    AddSample {
+        object: usize,
+    },
+    DeleteSample {
+        object: usize,
+        index: usize,
+    },
+    SaveSamples {
+        object: usize,
+    },
+    LoadSamples {
+        object: usize,
+    },
+    StartRecording,
+    StopRecording,
+    OpenTake(usize),
+    PlayPause,
+    Seek(f64),
+    SetHaptics(bool),
+    SetOverlays(Overlays),
+    SetDisplay(DisplayMode),
+}

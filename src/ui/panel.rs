@@ -1,0 +1,251 @@
+//! The panel itself: sections in the order an animator works (shape, adapt, samples,
+//! record/review, view, status).
+
+use egui::{CollapsingHeader, Slider, Ui};
+
+use super::model::{DisplayMode, UiAction, UiModel};
+use super::plot::force_plot;
+use crate::device::mouse::MouseMapper;
+
+/// Draws the panel into `ui`, editing `model`, and returns what the user asked for this frame.
+pub fn panel(ui: &mut Ui, model: &mut UiModel) -> Vec<UiAction> {
+    let mut actions = Vec::new();
+    shaping(ui, model, &mut actions);
+    adaptation(ui, model, &mut actions);
+    samples(ui, model, &mut actions);
+    takes(ui, model, &mut actions);
+    view(ui, model, &mut actions);
+    status(ui, model);
+    actions
+}
+
+/// Per-finger θ_i = (σ, ρ, φ, z) sliders (eq 5–7). Labels name the finger, so each slider is
+/// addressable (screen readers, tests, the XR pointer's hit list).
+fn shaping(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
+    CollapsingHeader::new("Hand shape θ")
+        .default_open(true)
+        .show(ui, |ui| {
+            let names = model.hand.finger_names();
+            let before = model.shape;
+            for (i, f) in model
+                .shape
+                .fingers
+                .iter_mut()
+                .take(model.shape.n)
+                .enumerate()
+            {
+                let name = names.get(i).copied().unwrap_or("finger");
+                ui.label(egui::RichText::new(name).strong());
+                ui.add(Slider::new(&mut f.sigma, 0.05..=1.5).text(format!("σ {name}")));
+                ui.add(
+                    Slider::new(&mut f.rho, -0.04..=0.04)
+                        .text(format!("ρ {name} (m)"))
+                        .fixed_decimals(3),
+                );
+                // φ is edited in degrees; write back only a real edit, so the display's
+                // rounding never nudges θ by an ulp (and never emits a spurious SetShape).
+                let mut deg = f.phi.to_degrees();
+                let edited = ui
+                    .add(
+                        Slider::new(&mut deg, 0.0..=360.0)
+                            .step_by(1.0)
+                            .text(format!("φ {name} (°)")),
+                    )
+                    .changed();
+                if edited && (deg - f.phi.to_degrees()).abs() > 1e-9 {
+                    f.phi = deg.to_radians();
+                }
+                ui.add(
+                    Slider::new(&mut f.z, -0.05..=0.05)
+                        .text(format!("z {name} (m)"))
+                        .fixed_decimals(3),
+                );
+            }
+            if model.shape != before {
+                actions.push(UiAction::SetShape(model.shape));
+            }
+            if ui.button("Reset to θ_d").clicked() {
+                model.shape = model.hand.default_shape();
+                actions.push(UiAction::ResetShape);
+            }
+        });
+}
+
+fn adaptation(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
+    CollapsingHeader::new("Adaptation (GPR)")
+        .default_open(true)
+        .show(ui, |ui| {
+            if ui
+                .checkbox(&mut model.adaptation, "Adapt shape from samples")
+                .changed()
+            {
+                actions.push(UiAction::SetAdaptation(model.adaptation));
+            }
+            let before = model.hyper;
+            let h = &mut model.hyper;
+            ui.add(
+                Slider::new(&mut h.length_scale, 0.002..=0.2)
+                    .logarithmic(true)
+                    .text("length scale l (m)"),
+            );
+            ui.add(
+                Slider::new(&mut h.sigma_f, 0.001..=1.0)
+                    .logarithmic(true)
+                    .text("signal σ_f"),
+            );
+            ui.add(
+                Slider::new(&mut h.sigma_n, 1e-5..=0.1)
+                    .logarithmic(true)
+                    .text("noise σ_n"),
+            );
+            if model.hyper != before {
+                actions.push(UiAction::SetHyper(model.hyper));
+            }
+            if ui.button("Fit hyperparameters").clicked() {
+                actions.push(UiAction::FitHyper);
+            }
+        });
+}
+
+fn samples(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
+    CollapsingHeader::new("Shaping samples")
+        .default_open(false)
+        .show(ui, |ui| {
+            if model.samples.is_empty() {
+                ui.weak("no objects");
+                return;
+            }
+            model.selected_object = model.selected_object.min(model.samples.len() - 1);
+            let current = model.samples[model.selected_object].0.clone();
+            egui::ComboBox::from_label("object")
+                .selected_text(current)
+                .show_ui(ui, |ui| {
+                    for (k, (name, rows)) in model.samples.iter().enumerate() {
+                        ui.selectable_value(
+                            &mut model.selected_object,
+                            k,
+                            format!("{name} ({})", rows.len()),
+                        );
+                    }
+                });
+            let object = model.selected_object;
+            ui.horizontal(|ui| {
+                if ui.button("Add sample").clicked() {
+                    actions.push(UiAction::AddSample { object });
+                }
+                if ui.button("Save").clicked() {
+                    actions.push(UiAction::SaveSamples { object });
+                }
+                if ui.button("Load").clicked() {
+                    actions.push(UiAction::LoadSamples { object });
+                }
+            });
+            for (index, row) in model.samples[object].1.iter().enumerate() {
+                ui.horizontal(|ui| {
+                    ui.monospace(format!(
+                        "#{index} c=({:+.3}, {:+.3}, {:+.3}) Δφ {:.2}",
+                        row.context[0], row.context[1], row.context[2], row.phi_change
+                    ));
+                    if ui.small_button(format!("delete #{index}")).clicked() {
+                        actions.push(UiAction::DeleteSample { object, index });
+                    }
+                });
+            }
+        });
+}
+
+fn takes(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
+    CollapsingHeader::new("Takes")
+        .default_open(true)
+        .show(ui, |ui| {
+            let label = if model.recording {
+                "Stop recording"
+            } else {
+                "Record"
+            };
+            if ui.button(label).clicked() {
+                actions.push(if model.recording {
+                    UiAction::StopRecording
+                } else {
+                    UiAction::StartRecording
+                });
+            }
+            for (k, t) in model.takes.iter().enumerate() {
+                let name = t
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                if ui.button(format!("Open {name}")).clicked() {
+                    actions.push(UiAction::OpenTake(k));
+                }
+            }
+            if let Some(r) = &mut model.replay {
+                ui.horizontal(|ui| {
+                    if ui
+                        .button(if r.playing { "Pause" } else { "Play" })
+                        .clicked()
+                    {
+                        actions.push(UiAction::PlayPause);
+                    }
+                    let mut t = r.position_s;
+                    if ui
+                        .add(Slider::new(&mut t, 0.0..=r.duration_s.max(1e-3)).text("time (s)"))
+                        .changed()
+                    {
+                        r.position_s = t;
+                        actions.push(UiAction::Seek(t));
+                    }
+                });
+            }
+            let names = model.hand.finger_names();
+            force_plot(ui, names, model.forces.iter().take(model.shape.n), 80.0);
+        });
+}
+
+fn view(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
+    CollapsingHeader::new("View and haptics")
+        .default_open(false)
+        .show(ui, |ui| {
+            if ui.checkbox(&mut model.haptics, "Haptics on").changed() {
+                actions.push(UiAction::SetHaptics(model.haptics));
+            }
+            let before = model.overlays;
+            let o = &mut model.overlays;
+            ui.checkbox(&mut o.reference_ghosts, "Reference fingertip ghosts");
+            ui.checkbox(&mut o.proxies, "Proxy spheres");
+            ui.checkbox(&mut o.force_arrows, "Contact force arrows");
+            ui.checkbox(&mut o.grasper_frame, "Grasper frame");
+            ui.checkbox(&mut o.friction_cones, "Friction cones");
+            ui.checkbox(&mut o.confidence_tint, "GPR confidence tint");
+            if model.overlays != before {
+                actions.push(UiAction::SetOverlays(model.overlays));
+            }
+            let mut display = model.display;
+            for mode in DisplayMode::ALL {
+                ui.radio_value(&mut display, mode, mode.label());
+            }
+            if display != model.display {
+                model.display = display;
+                actions.push(UiAction::SetDisplay(display));
+            }
+            ui.separator();
+            ui.weak(MouseMapper::HELP);
+        });
+}
+
+fn status(ui: &mut Ui, model: &UiModel) {
+    let s = &model.status;
+    ui.separator();
+    ui.label(format!(
+        "{} · loop {:.0} Hz · jitter p99 {:.0} µs · tick p99 {:.1} µs · {} contacts",
+        if s.device.is_empty() {
+            "no device"
+        } else {
+            s.device
+        },
+        s.rate_hz,
+        s.jitter_p99_us,
+        s.tick_p99_us,
+        s.contacts
+    ));
+}
