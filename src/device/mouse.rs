@@ -241,11 +241,11 @@ impl HapticDevice for MouseDevice {
             let mut left = dt;
             while left > 0.0 {
                 let step = left.min(h);
-                for k in 0..5 {
-                    if goal[k].is_finite() {
-                        let a = w * w * (goal[k] - self.state[k]) - 2.0 * w * self.rate[k];
-                        self.rate[k] += a * step;
-                        self.state[k] += self.rate[k] * step;
+                for ((x, v), g) in self.state.iter_mut().zip(&mut self.rate).zip(goal) {
+                    if g.is_finite() {
+                        let a = w * w * (g - *x) - 2.0 * w * *v;
+                        *v += a * step;
+                        *x += *v * step;
                     }
                 }
                 left -= step;
