@@ -257,3 +257,64 @@ fn lift_scene_ticks_with_rapier_do_not_allocate_while_holding() {
         "the hand held the block ({touching} finger-ticks in contact)"
     );
 }
+
+/// Models cross to the loop prebuilt and leave it through the `retired` ring: installing and
+/// replacing one allocates and frees nothing where the loop runs, and the replaced model
+/// comes back intact; with nobody draining, it is leaked and counted, never freed there.
+#[test]
+fn models_are_swapped_without_allocating_and_retired_off_thread() {
+    use graspxr::grasp::adapt::{Gpr, Hyper};
+    use graspxr::rt::stats::LoopStats;
+    let mut tick = setup(operator(), SafetyLimits::default());
+    let shape = Morphology::Human.default_shape();
+    let a = Gpr::new(shape, Hyper::default()).unwrap();
+    let mut b = Gpr::new(shape, Hyper::default()).unwrap();
+    b.set_hyper(Hyper {
+        length_scale: 0.05,
+        ..Hyper::default()
+    })
+    .unwrap();
+    let (mut retire_tx, mut retired) = rtrb::RingBuffer::<Gpr>::new(1);
+    let mut stats = LoopStats::default();
+    let info = allocation_counter::measure(|| {
+        let stop = runner::apply_command(
+            &mut tick,
+            Command::SetModel {
+                object: 0,
+                model: Some(a),
+            },
+            &mut retire_tx,
+            &mut stats,
+        );
+        assert!(!stop);
+        runner::apply_command(
+            &mut tick,
+            Command::SetModel {
+                object: 0,
+                model: Some(b),
+            },
+            &mut retire_tx,
+            &mut stats,
+        );
+    });
+    assert_eq!(info.count_total, 0, "{} allocations", info.count_total);
+    assert_eq!(
+        tick.pipeline.model(0).map(|m| m.hyper().length_scale),
+        Some(0.05)
+    );
+    let back = retired.pop().expect("the first model came back");
+    assert_eq!(back.hyper().length_scale, Hyper::default().length_scale);
+    // Ring full (one slot, not drained): the next replaced model is leaked and counted.
+    retire_tx.push(back).unwrap();
+    runner::apply_command(
+        &mut tick,
+        Command::SetModel {
+            object: 0,
+            model: None,
+        },
+        &mut retire_tx,
+        &mut stats,
+    );
+    assert_eq!(stats.leaked_models, 1);
+    assert!(tick.pipeline.model(0).is_none());
+}

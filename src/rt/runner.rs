@@ -12,6 +12,7 @@ use super::stats::LoopStats;
 use super::tick::{Physics, Tick};
 use crate::bench::thread_cpu_seconds;
 use crate::grasp::HandShape;
+use crate::grasp::adapt::Gpr;
 use crate::record::TickRecord;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -33,7 +34,10 @@ pub fn run_offline<P: Physics>(
 }
 
 /// Messages to the real-time thread.
-#[derive(Clone, Copy, Debug)]
+// The model travels inline on purpose: a `Box<Gpr>` would be freed on the real-time thread
+// when its contents move into the pipeline. The ring's 64 slots of this size cost ~20 kB.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug)]
 pub enum Command {
     Stop,
     SetHaptics(bool),
@@ -41,6 +45,11 @@ pub enum Command {
     SetShape(HandShape),
     /// Forget contacts and force history.
     Reset,
+    /// Install (or with `None` remove) an object's GPR model, built and fitted off-thread
+    /// (DESIGN §1: models arrive prebuilt). The model is moved through the ring, so the
+    /// real-time thread neither allocates nor frees: the model it replaces goes back on
+    /// [`RtHandle::retired`] to be dropped by the caller.
+    SetModel { object: usize, model: Option<Gpr> },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -82,6 +91,8 @@ pub struct RtHandle<P: Physics + 'static> {
     pub snapshot: triple_buffer::Output<TickRecord>,
     pub records: rtrb::Consumer<TickRecord>,
     pub commands: rtrb::Producer<Command>,
+    /// Models replaced by [`Command::SetModel`], to be dropped here (off the real-time thread).
+    pub retired: rtrb::Consumer<Gpr>,
     pub stats: triple_buffer::Output<LoopStats>,
     pub priority: Priority,
     join: JoinHandle<(Tick<P>, LoopStats, u64)>,
@@ -135,13 +146,21 @@ pub fn spawn<P: Physics + 'static>(
     let (stats_in, stats) = triple_buffer::TripleBuffer::new(&LoopStats::default()).split();
     let (rec_tx, records) = rtrb::RingBuffer::new(config.record_capacity.max(16));
     let (commands, cmd_rx) = rtrb::RingBuffer::new(64);
+    let (retire_tx, retired) = rtrb::RingBuffer::new(64);
     let (prio_tx, prio_rx) = std::sync::mpsc::channel();
     let join = std::thread::Builder::new()
         .name("graspxr-rt".into())
         .spawn(move || {
             let priority = raise_priority(config.realtime_priority);
             let _ = prio_tx.send(priority);
-            let (stats, dropped) = rt_loop(&mut tick, config, snap_in, stats_in, rec_tx, cmd_rx);
+            let channels = LoopChannels {
+                snap_in,
+                stats_in,
+                rec_tx,
+                cmd_rx,
+                retire_tx,
+            };
+            let (stats, dropped) = rt_loop(&mut tick, config, channels);
             (tick, stats, dropped)
         })
         .map_err(|e| RtError::Spawn(e.to_string()))?;
@@ -152,6 +171,7 @@ pub fn spawn<P: Physics + 'static>(
         snapshot,
         records,
         commands,
+        retired,
         stats,
         priority,
         join,
@@ -178,15 +198,58 @@ fn raise_priority(realtime: bool) -> Priority {
     }
 }
 
+/// Applies one command as the real-time thread does, without allocating or freeing (offline
+/// runners use it too, so commands mean the same in simulated time); `true` = stop.
+pub fn apply_command<P: Physics>(
+    tick: &mut Tick<P>,
+    cmd: Command,
+    retire_tx: &mut rtrb::Producer<Gpr>,
+    stats: &mut LoopStats,
+) -> bool {
+    match cmd {
+        Command::Stop => return true,
+        Command::SetHaptics(on) => tick.config.haptics = on,
+        Command::SetAdaptation(on) => tick.pipeline.set_adaptation(on),
+        Command::SetShape(shape) => {
+            tick.pipeline.set_default_shape(shape);
+        }
+        Command::Reset => tick.pipeline.reset(),
+        Command::SetModel { object, model } => {
+            if let Some(old) = tick.pipeline.set_model(object, model)
+                && let Err(rtrb::PushError::Full(old)) = retire_tx.push(old)
+            {
+                // Nobody is draining `retired`: leak rather than free on this thread (at
+                // most one model per unanswered command).
+                std::mem::forget(old);
+                stats.leaked_models += 1;
+            }
+        }
+    }
+    false
+}
+
+/// The real-time thread's ends of its channels, all created before it starts.
+struct LoopChannels {
+    snap_in: triple_buffer::Input<TickRecord>,
+    stats_in: triple_buffer::Input<LoopStats>,
+    rec_tx: rtrb::Producer<TickRecord>,
+    cmd_rx: rtrb::Consumer<Command>,
+    retire_tx: rtrb::Producer<Gpr>,
+}
+
 /// The loop; returns its statistics and the number of records the full ring dropped.
 fn rt_loop<P: Physics>(
     tick: &mut Tick<P>,
     config: RtConfig,
-    mut snap_in: triple_buffer::Input<TickRecord>,
-    mut stats_in: triple_buffer::Input<LoopStats>,
-    mut rec_tx: rtrb::Producer<TickRecord>,
-    mut cmd_rx: rtrb::Consumer<Command>,
+    channels: LoopChannels,
 ) -> (LoopStats, u64) {
+    let LoopChannels {
+        mut snap_in,
+        mut stats_in,
+        mut rec_tx,
+        mut cmd_rx,
+        mut retire_tx,
+    } = channels;
     let period = 1.0 / config.rate_hz;
     let period_d = Duration::from_secs_f64(period);
     let watchdog = tick.config.limits.watchdog_s;
@@ -201,18 +264,10 @@ fn rt_loop<P: Physics>(
     let mut last_start: Option<Instant> = None;
     loop {
         while let Ok(cmd) = cmd_rx.pop() {
-            match cmd {
-                Command::Stop => {
-                    tick.stall();
-                    stats_in.write(stats);
-                    return (stats, dropped);
-                }
-                Command::SetHaptics(on) => tick.config.haptics = on,
-                Command::SetAdaptation(on) => tick.pipeline.set_adaptation(on),
-                Command::SetShape(shape) => {
-                    tick.pipeline.set_default_shape(shape);
-                }
-                Command::Reset => tick.pipeline.reset(),
+            if apply_command(tick, cmd, &mut retire_tx, &mut stats) {
+                tick.stall();
+                stats_in.write(stats);
+                return (stats, dropped);
             }
         }
         let now = Instant::now();

@@ -109,6 +109,9 @@ pub struct LoopStats {
     pub update_cpu: Histogram,
     /// The tick's own wall time.
     pub update_wall: Histogram,
+    /// Replaced GPR models that could not be handed back (the `retired` ring was full and
+    /// undrained) and were leaked instead of freed on the real-time thread.
+    pub leaked_models: u64,
 }
 
 #[cfg(test)]
