@@ -137,7 +137,8 @@ pub fn build_trial_for_bench(
     Ok(build_trial(scene, hand, opts)?.tick)
 }
 
-fn header(scene: &Scene, hand: Morphology, world: &World, rate_hz: f64) -> TakeHeader {
+/// The take header for `scene` with `hand`: objects in index order, as records store them.
+pub fn take_header(scene: &Scene, hand: Morphology, world: &World, rate_hz: f64) -> TakeHeader {
     let mut h = TakeHeader::new(&scene.name, hand.name(), hand.fingers(), rate_hz);
     h.objects = world
         .objects()
@@ -228,7 +229,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
         trial.tick.pipeline.set_model(target, Some(gpr));
     }
     let take_path = opts.out.join("take.gxtake");
-    let header = header(&scene, hand, &trial.tick.physics, opts.rate_hz);
+    let header = take_header(&scene, hand, &trial.tick.physics, opts.rate_hz);
     let max_ticks = (trial_seconds(&trial) * opts.rate_hz) as u64;
     let contact_pair = trial.plan.contact_pair;
     let mut peak_contact: Option<f64> = None;

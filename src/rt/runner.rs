@@ -49,7 +49,10 @@ pub enum Command {
     /// (DESIGN §1: models arrive prebuilt). The model is moved through the ring, so the
     /// real-time thread neither allocates nor frees: the model it replaces goes back on
     /// [`RtHandle::retired`] to be dropped by the caller.
-    SetModel { object: usize, model: Option<Gpr> },
+    SetModel {
+        object: usize,
+        model: Option<Gpr>,
+    },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
