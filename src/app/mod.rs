@@ -2,6 +2,7 @@
 //! (`demo`, `export`, `bench --loop`).
 
 pub mod demo;
+pub mod desktop;
 pub mod live;
 pub mod loop_bench;
 pub mod retarget;

@@ -1,0 +1,3 @@
+//! `graspxr run --desktop`: the live scene in a window, driven by the real-time loop.
+
+pub mod orbit;
