@@ -14,6 +14,8 @@ pub mod app;
 pub mod bench;
 pub mod device;
 pub mod geom;
+#[allow(unsafe_code)] // the Vulkan zone (DESIGN §2); every block has a SAFETY comment
+pub mod gpu;
 pub mod grasp;
 pub mod hand;
 pub mod math;

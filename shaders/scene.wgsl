@@ -1,0 +1,23 @@
+// Lit scene pass: rigid meshes with metallic-roughness materials (render::scene_pass).
+
+@vertex
+fn vs_main(
+    @builtin(view_index) view: u32,
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+) -> Varyings {
+    let world = draw.model * vec4<f32>(position, 1.0);
+    var out: Varyings;
+    out.clip = frame.views[view].view_proj * world;
+    out.world = world.xyz;
+    out.normal = (draw.model * vec4<f32>(normal, 0.0)).xyz;
+    out.uv = uv;
+    out.view = view;
+    return out;
+}
+
+@fragment
+fn fs_main(in: Varyings) -> @location(0) vec4<f32> {
+    return lit_fragment(in);
+}

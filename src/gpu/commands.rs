@@ -1,0 +1,166 @@
+//! Command buffers: a reusable per-frame [`Frame`] (command buffer + fence) and one-shot
+//! submissions for uploads; synchronization2 barrier helpers.
+
+use super::context::{GpuContext, Shared};
+use super::{GpuError, VkResultExt};
+use ash::vk;
+use std::sync::Arc;
+
+/// Records `f` into a fresh command buffer, submits it and waits for it to finish.
+/// For set-up work (uploads, layout transitions), not for per-frame rendering.
+pub fn one_shot(
+    ctx: &GpuContext,
+    f: impl FnOnce(&ash::Device, vk::CommandBuffer),
+) -> Result<(), GpuError> {
+    let mut frame = Frame::new(ctx)?;
+    let cmd = frame.begin()?;
+    f(&ctx.shared.device, cmd);
+    frame.submit(ctx)?;
+    frame.wait()
+}
+
+/// A command pool with one primary command buffer and its fence: one frame in flight.
+pub struct Frame {
+    shared: Arc<Shared>,
+    pool: vk::CommandPool,
+    cmd: vk::CommandBuffer,
+    fence: vk::Fence,
+    pending: bool,
+}
+
+impl Frame {
+    pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
+        let shared = ctx.shared.clone();
+        let d = &shared.device;
+        let pool_info =
+            vk::CommandPoolCreateInfo::default().queue_family_index(shared.queue_family);
+        // SAFETY: valid device and family.
+        let pool =
+            unsafe { d.create_command_pool(&pool_info, None) }.call("vkCreateCommandPool")?;
+        let alloc = vk::CommandBufferAllocateInfo::default()
+            .command_pool(pool)
+            .level(vk::CommandBufferLevel::PRIMARY)
+            .command_buffer_count(1);
+        // SAFETY: pool is valid.
+        let cmd = match unsafe { d.allocate_command_buffers(&alloc) } {
+            Ok(c) => c[0],
+            Err(e) => {
+                // SAFETY: the pool has no buffers in use.
+                unsafe { d.destroy_command_pool(pool, None) };
+                return Err(GpuError::Vk {
+                    call: "vkAllocateCommandBuffers",
+                    result: e,
+                });
+            }
+        };
+        // SAFETY: valid device.
+        let fence = unsafe { d.create_fence(&vk::FenceCreateInfo::default(), None) }
+            .call("vkCreateFence")?;
+        Ok(Self {
+            shared,
+            pool,
+            cmd,
+            fence,
+            pending: false,
+        })
+    }
+
+    /// Waits for the previous submission, resets, and begins recording.
+    pub fn begin(&mut self) -> Result<vk::CommandBuffer, GpuError> {
+        self.wait()?;
+        let d = &self.shared.device;
+        // SAFETY: the fence wait above means the GPU no longer uses the pool's buffer.
+        unsafe { d.reset_command_pool(self.pool, vk::CommandPoolResetFlags::empty()) }
+            .call("vkResetCommandPool")?;
+        let info = vk::CommandBufferBeginInfo::default()
+            .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
+        // SAFETY: the buffer is in the initial state after the reset.
+        unsafe { d.begin_command_buffer(self.cmd, &info) }.call("vkBeginCommandBuffer")?;
+        Ok(self.cmd)
+    }
+
+    /// Ends recording (without submitting): what `bench --render` times.
+    pub fn end(&mut self) -> Result<(), GpuError> {
+        // SAFETY: the buffer is recording (begin was called).
+        unsafe { self.shared.device.end_command_buffer(self.cmd) }.call("vkEndCommandBuffer")
+    }
+
+    /// Ends and submits; signals the fence.
+    pub fn submit(&mut self, ctx: &GpuContext) -> Result<(), GpuError> {
+        self.end()?;
+        let cmds = [vk::CommandBufferSubmitInfo::default().command_buffer(self.cmd)];
+        let submit = [vk::SubmitInfo2::default().command_buffer_infos(&cmds)];
+        let _q = ctx.queue_lock.lock().unwrap_or_else(|e| e.into_inner());
+        // SAFETY: the buffer is executable; the queue is externally synchronized by the lock;
+        // the fence is unsignalled (reset after each wait).
+        unsafe {
+            self.shared
+                .device
+                .queue_submit2(self.shared.queue, &submit, self.fence)
+        }
+        .call("vkQueueSubmit2")?;
+        self.pending = true;
+        Ok(())
+    }
+
+    /// Waits for the last submission (no-op if none is pending).
+    pub fn wait(&mut self) -> Result<(), GpuError> {
+        if !self.pending {
+            return Ok(());
+        }
+        let d = &self.shared.device;
+        // SAFETY: the fence belongs to this device and was submitted.
+        unsafe { d.wait_for_fences(&[self.fence], true, u64::MAX) }.call("vkWaitForFences")?;
+        // SAFETY: the fence is signalled and not in use by a pending submission.
+        unsafe { d.reset_fences(&[self.fence]) }.call("vkResetFences")?;
+        self.pending = false;
+        Ok(())
+    }
+
+    pub fn command_buffer(&self) -> vk::CommandBuffer {
+        self.cmd
+    }
+}
+
+impl Drop for Frame {
+    fn drop(&mut self) {
+        let _ = self.wait();
+        // SAFETY: no submission is pending (waited above).
+        unsafe {
+            self.shared.device.destroy_fence(self.fence, None);
+            self.shared.device.destroy_command_pool(self.pool, None);
+        }
+    }
+}
+
+/// One image layout transition (synchronization2), whole subresource range of `aspect`.
+#[allow(clippy::too_many_arguments)]
+pub fn image_barrier(
+    device: &ash::Device,
+    cmd: vk::CommandBuffer,
+    image: vk::Image,
+    aspect: vk::ImageAspectFlags,
+    layers: u32,
+    (old, src_stage, src_access): (vk::ImageLayout, vk::PipelineStageFlags2, vk::AccessFlags2),
+    (new, dst_stage, dst_access): (vk::ImageLayout, vk::PipelineStageFlags2, vk::AccessFlags2),
+) {
+    let barrier = [vk::ImageMemoryBarrier2::default()
+        .src_stage_mask(src_stage)
+        .src_access_mask(src_access)
+        .dst_stage_mask(dst_stage)
+        .dst_access_mask(dst_access)
+        .old_layout(old)
+        .new_layout(new)
+        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .image(image)
+        .subresource_range(
+            vk::ImageSubresourceRange::default()
+                .aspect_mask(aspect)
+                .level_count(1)
+                .layer_count(layers),
+        )];
+    let dep = vk::DependencyInfo::default().image_memory_barriers(&barrier);
+    // SAFETY: cmd is recording; the barrier struct is valid for the call.
+    unsafe { device.cmd_pipeline_barrier2(cmd, &dep) };
+}

@@ -1,0 +1,76 @@
+//! The debug-utils messenger: routes validation-layer and driver messages to `log` and
+//! counts errors and warnings, so tests can assert a run produced none (DESIGN §5: "a test
+//! fails on any validation error").
+
+use ash::vk;
+use std::ffi::CStr;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Message counts since the context was created.
+#[derive(Debug, Default)]
+pub struct Counters {
+    pub errors: AtomicU64,
+    pub warnings: AtomicU64,
+}
+
+/// A snapshot of [`Counters`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct ValidationCounts {
+    pub errors: u64,
+    pub warnings: u64,
+    /// Whether the Khronos validation layer is actually enabled (counts are only
+    /// meaningful then).
+    pub layer_enabled: bool,
+}
+
+impl Counters {
+    pub fn snapshot(&self, layer_enabled: bool) -> ValidationCounts {
+        ValidationCounts {
+            errors: self.errors.load(Ordering::Relaxed),
+            warnings: self.warnings.load(Ordering::Relaxed),
+            layer_enabled,
+        }
+    }
+}
+
+/// The messenger callback. `user_data` is a `*const Counters` owned by the context, which
+/// destroys the messenger before freeing the counters.
+pub(crate) unsafe extern "system" fn callback(
+    severity: vk::DebugUtilsMessageSeverityFlagsEXT,
+    kind: vk::DebugUtilsMessageTypeFlagsEXT,
+    data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
+    user_data: *mut std::ffi::c_void,
+) -> vk::Bool32 {
+    // SAFETY: the loader passes a valid callback-data pointer for the duration of the call;
+    // p_message is a NUL-terminated string when non-null.
+    let message = unsafe {
+        data.as_ref()
+            .and_then(|d| (!d.p_message.is_null()).then(|| CStr::from_ptr(d.p_message)))
+            .map(|m| m.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    };
+    // SAFETY: user_data is the context's boxed Counters, alive while the messenger exists.
+    let counters = unsafe { (user_data as *const Counters).as_ref() };
+    // The loader reports some of its own housekeeping as "general" warnings (e.g. about
+    // layers it found twice); only validation and performance messages count.
+    let counted = kind.intersects(
+        vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
+            | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
+    );
+    if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::ERROR) {
+        log::error!(target: "vulkan", "{message}");
+        if let (Some(c), true) = (counters, counted) {
+            c.errors.fetch_add(1, Ordering::Relaxed);
+        }
+    } else if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::WARNING) {
+        log::warn!(target: "vulkan", "{message}");
+        if let (Some(c), true) = (counters, counted) {
+            c.warnings.fetch_add(1, Ordering::Relaxed);
+        }
+    } else if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::INFO) {
+        log::debug!(target: "vulkan", "{message}");
+    } else {
+        log::trace!(target: "vulkan", "{message}");
+    }
+    vk::FALSE
+}
