@@ -20,6 +20,7 @@ pub mod grasp;
 pub mod hand;
 pub mod math;
 pub mod record;
+pub mod render;
 pub mod rt;
 pub mod sim;
 pub mod take;

@@ -28,6 +28,36 @@ enum Command {
     Retarget(RetargetArgs),
     /// Re-run a take's inputs through the current pipeline and physics; report the difference.
     Replay(ReplayArgs),
+    /// Render a take to numbered PNG frames (Vulkan; lavapipe works).
+    Render(RenderArgs),
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// The take file.
+    take: PathBuf,
+    /// Output folder for frame-NNNNN.png.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Two views in one multiview pass, written side by side (left eye left).
+    #[arg(long)]
+    stereo: bool,
+    /// Size of one view, WxH.
+    #[arg(long, value_name = "WxH", default_value = "1280x720")]
+    size: String,
+    /// Frames per second of take time.
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+    /// A preset (front, side, top, close) or `eye=x,y,z;target=x,y,z;fov=deg[;ipd=m]`.
+    #[arg(long, default_value = "front", allow_hyphen_values = true)]
+    camera: String,
+    /// Layers to switch on/off over the defaults, e.g. `+frame,+cones,-ghosts`
+    /// (scene, hand, shadows, ghosts, proxies, arrows, frame, cones, tint, all).
+    #[arg(long, default_value = "", allow_hyphen_values = true)]
+    layers: String,
+    /// Scene the take was recorded in; default: assets/scenes/<scene>.toml.
+    #[arg(long, value_name = "PATH")]
+    scene: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -144,6 +174,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Export(args) => export(args),
         Command::Retarget(args) => retarget(args),
         Command::Replay(args) => replay(args),
+        Command::Render(args) => render(args),
     }
 }
 
@@ -178,6 +209,57 @@ fn retarget(args: RetargetArgs) -> Result<()> {
         r.max_tip_change_mm,
         r.max_force_change_n,
         r.max_object_change_mm
+    );
+    Ok(())
+}
+
+/// `WxH` → (W, H), both positive.
+fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .and_then(|(w, h)| Some((w.trim().parse::<u32>().ok()?, h.trim().parse::<u32>().ok()?)))
+        .filter(|&(w, h)| w > 0 && h > 0 && w <= 8192 && h <= 8192)
+        .ok_or_else(|| anyhow::anyhow!("--size {s}: expected WxH in pixels, e.g. 1280x720"))?;
+    Ok((w, h))
+}
+
+fn render(args: RenderArgs) -> Result<()> {
+    use graspxr::app::render_take;
+    let (width, height) = parse_size(&args.size)?;
+    let camera: graspxr::render::Camera = args.camera.parse()?;
+    let layers = graspxr::render::Layers::parse(&args.layers)
+        .map_err(|e| anyhow::anyhow!("--layers: {e}"))?;
+    let take = graspxr::take::format::Take::open(&args.take)?;
+    let scene_path = args
+        .scene
+        .unwrap_or_else(|| shipped_scene(&format!("{}.toml", take.header.scene)));
+    let scene = graspxr::sim::Scene::load(&scene_path).with_context(|| {
+        format!(
+            "the take's scene `{}` (give it with --scene)",
+            take.header.scene
+        )
+    })?;
+    let world = graspxr::sim::World::new(&scene)?;
+    let opts = render_take::RenderOptions {
+        out: args.out,
+        width,
+        height,
+        stereo: args.stereo,
+        fps: args.fps,
+        camera,
+        layers,
+        progress: true,
+        max_frames: None,
+    };
+    let r = render_take::render_take(&take, &world, &opts)?;
+    println!(
+        "wrote {} frames to {} in {:.1} s on {} (validation: {} errors, {} warnings)",
+        r.frames,
+        r.dir.display(),
+        r.seconds,
+        r.device,
+        r.validation.errors,
+        r.validation.warnings
     );
     Ok(())
 }

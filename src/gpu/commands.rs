@@ -88,6 +88,11 @@ impl Frame {
     /// Ends and submits; signals the fence.
     pub fn submit(&mut self, ctx: &GpuContext) -> Result<(), GpuError> {
         self.end()?;
+        self.submit_recorded(ctx)
+    }
+
+    /// Submits a command buffer already ended with [`Self::end`]; signals the fence.
+    pub fn submit_recorded(&mut self, ctx: &GpuContext) -> Result<(), GpuError> {
         let cmds = [vk::CommandBufferSubmitInfo::default().command_buffer(self.cmd)];
         let submit = [vk::SubmitInfo2::default().command_buffer_infos(&cmds)];
         let _q = ctx.queue_lock.lock().unwrap_or_else(|e| e.into_inner());

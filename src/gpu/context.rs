@@ -60,7 +60,6 @@ pub struct Shared {
     pub(crate) queue_family: u32,
     pub(crate) allocator: Mutex<Option<Allocator>>,
     pub(crate) pipeline_cache: vk::PipelineCache,
-    pub(crate) limits: vk::PhysicalDeviceLimits,
     debug: Option<(ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
     counters: *mut Counters,
     validation: bool,
@@ -293,7 +292,6 @@ impl GpuContext {
                 queue_family,
                 allocator: Mutex::new(Some(allocator)),
                 pipeline_cache,
-                limits: props.limits,
                 debug,
                 counters,
                 validation,
@@ -322,6 +320,15 @@ impl GpuContext {
 
     pub fn device(&self) -> &ash::Device {
         &self.shared.device
+    }
+
+    /// The physical device (a window swapchain queries surface support on it).
+    pub fn physical_device(&self) -> vk::PhysicalDevice {
+        self.shared.physical
+    }
+
+    pub fn instance(&self) -> &ash::Instance {
+        &self.shared.instance
     }
 
     pub fn queue_family(&self) -> u32 {

@@ -16,6 +16,7 @@ pub mod image;
 pub mod memory;
 pub mod offscreen;
 pub mod pipeline;
+pub mod recorder;
 pub mod shader;
 pub mod target;
 pub mod validation;

@@ -1,0 +1,213 @@
+//! `graspxr render` (and the frames `graspxr demo` writes): a take replayed through the
+//! renderer into numbered PNG frames.
+//!
+//! This is where snapshot data meets the renderer: the scene's objects become meshes and
+//! materials once ([`scene_binding`]); per frame, the take's record plus the IK'd hand
+//! pose (§4.5, run here on the consumer as DESIGN §1 says) become a
+//! [`FrameDesc`](crate::render::FrameDesc).
+
+use crate::gpu::{ContextOptions, GpuContext, OffscreenTarget, ValidationCounts};
+use crate::hand::ik::{IkSolver, WristMode};
+use crate::hand::rig::HandRig;
+use crate::record::TickRecord;
+use crate::render::output::{side_by_side, write_png};
+use crate::render::{
+    Camera, FrameDesc, Layers, Material, MeshData, RenderError, Renderer, RendererOptions,
+    SceneBinding, SceneObject,
+};
+use crate::sim::World;
+use crate::take::format::Take;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Options of `graspxr render`.
+#[derive(Clone, Debug)]
+pub struct RenderOptions {
+    pub out: PathBuf,
+    /// Per view (a stereo frame is twice as wide).
+    pub width: u32,
+    pub height: u32,
+    pub stereo: bool,
+    pub fps: f64,
+    pub camera: Camera,
+    pub layers: Layers,
+    pub progress: bool,
+    /// Stop after this many frames (None: the whole take).
+    pub max_frames: Option<usize>,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        Self {
+            out: PathBuf::from("out/frames"),
+            width: 640,
+            height: 360,
+            stereo: false,
+            fps: 30.0,
+            camera: Camera::default(),
+            layers: Layers::default(),
+            progress: false,
+            max_frames: None,
+        }
+    }
+}
+
+/// What a render produced.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RenderReport {
+    pub frames: usize,
+    pub dir: PathBuf,
+    pub device: String,
+    pub validation: ValidationCounts,
+    pub seconds: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RenderTakeError {
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    #[error(transparent)]
+    Gpu(#[from] crate::gpu::GpuError),
+    #[error("{path}: {why}")]
+    Io { path: String, why: String },
+    #[error("the take's hand `{0}` is not a known morphology")]
+    Hand(String),
+}
+
+impl RenderTakeError {
+    /// No Vulkan on this machine: callers that render as an extra (demo) skip with a line.
+    pub fn is_unavailable(&self) -> bool {
+        match self {
+            RenderTakeError::Render(e) => e.is_unavailable(),
+            RenderTakeError::Gpu(e) => e.is_unavailable(),
+            _ => false,
+        }
+    }
+}
+
+/// Uploads `world`'s meshes and the rig's skin; the binding maps object index → mesh.
+pub fn scene_binding(
+    renderer: &mut Renderer,
+    world: &World,
+    rig: Option<HandRig>,
+) -> Result<SceneBinding, RenderError> {
+    let mut objects = Vec::with_capacity(world.objects().len());
+    for (i, o) in world.objects().iter().enumerate() {
+        let mesh = renderer.add_mesh(&MeshData::from_trimesh(o.bvh.mesh()))?;
+        let material = if o.colour.iter().all(|c| c.is_finite()) {
+            // The ground is the first object; a rougher surface reads as a table top.
+            Material::plastic(o.colour, if i == 0 { 0.85 } else { 0.5 })
+        } else {
+            Material::palette(i)
+        };
+        objects.push(SceneObject {
+            mesh,
+            material,
+            mu_static: o.friction.static_mu,
+        });
+    }
+    if let Some(r) = &rig {
+        renderer.set_hand_mesh(&r.mesh)?;
+    }
+    Ok(SceneBinding {
+        objects,
+        rig,
+        proxy_radius: crate::grasp::proxy::ProxyParams::default().radius,
+        arrow_m_per_n: 0.01,
+        light: Default::default(),
+    })
+}
+
+/// The records shown at `fps`: the first record at or after each frame time.
+pub fn frame_records(frames: &[TickRecord], fps: f64) -> Vec<&TickRecord> {
+    let mut next = frames.first().map_or(0.0, |r| r.time_s);
+    frames
+        .iter()
+        .filter(|r| {
+            if r.time_s + 1e-9 >= next {
+                next += 1.0 / fps;
+                true
+            } else {
+                false
+            }
+        })
+        .collect()
+}
+
+/// Renders `take` (recorded in `world`'s scene) to `opts.out/frame-NNNNN.png`.
+pub fn render_take(
+    take: &Take,
+    world: &World,
+    opts: &RenderOptions,
+) -> Result<RenderReport, RenderTakeError> {
+    let t0 = Instant::now();
+    let io = |p: &Path, e: &dyn std::fmt::Display| RenderTakeError::Io {
+        path: p.display().to_string(),
+        why: e.to_string(),
+    };
+    if !(opts.fps > 0.0 && opts.fps.is_finite()) {
+        return Err(RenderError::Invalid(format!("--fps {} must be positive", opts.fps)).into());
+    }
+    let hand: crate::grasp::shape::Morphology = take
+        .header
+        .hand
+        .parse()
+        .map_err(|_| RenderTakeError::Hand(take.header.hand.clone()))?;
+    let ctx = GpuContext::new(&ContextOptions::default())?;
+    let mut renderer = Renderer::new(&ctx, RendererOptions::default())?;
+    let binding = scene_binding(&mut renderer, world, Some(HandRig::procedural(hand)))?;
+    let layers = if opts.stereo { 2 } else { 1 };
+    let target = OffscreenTarget::new(&ctx, opts.width, opts.height, layers)?;
+    let views = Renderer::views_for(&opts.camera, target.extent(), opts.stereo);
+    std::fs::create_dir_all(&opts.out).map_err(|e| io(&opts.out, &e))?;
+
+    let mut records = frame_records(&take.frames, opts.fps);
+    if let Some(m) = opts.max_frames {
+        records.truncate(m);
+    }
+    let bar = if opts.progress {
+        indicatif::ProgressBar::new(records.len() as u64).with_style(
+            indicatif::ProgressStyle::with_template(
+                "render {bar:40} {pos}/{len} frames {elapsed} (eta {eta})",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        )
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let rig = binding.rig.as_ref().expect("binding has the rig");
+    let mut ik = IkSolver::new(rig);
+    let mut frame = FrameDesc::default();
+    let mut sbs = Vec::new();
+    for (i, r) in records.iter().enumerate() {
+        let out = &r.output;
+        let pose = ik
+            .solve(
+                rig,
+                &out.grasper.pose,
+                &out.compliant[..out.n],
+                WristMode::Fixed,
+            )
+            .pose;
+        frame.build(&binding, r, Some(&pose), &opts.layers);
+        renderer.render_offscreen(&frame, &views, &target)?;
+        let px = target.pixels()?;
+        let path = opts.out.join(format!("frame-{i:05}.png"));
+        if layers == 2 {
+            side_by_side(px, opts.width, opts.height, 2, &mut sbs);
+            write_png(&path, opts.width * 2, opts.height, &sbs)?;
+        } else {
+            write_png(&path, opts.width, opts.height, px)?;
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    drop(renderer);
+    Ok(RenderReport {
+        frames: records.len(),
+        dir: opts.out.clone(),
+        device: ctx.info().name.clone(),
+        validation: ctx.validation_counts(),
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
