@@ -6,8 +6,9 @@ set -euo pipefail
 
 # Build: a C toolchain for -sys crates and pkg-config.
 GRASPXR_BUILD_PACKAGES=(gcc pkg-config)
-# Tests and runtime: nothing beyond the build yet.
-GRASPXR_TEST_PACKAGES=()
+# Tests and runtime: the Vulkan loader, lavapipe (Mesa's CPU Vulkan driver) and the Khronos
+# validation layer, for the renderer and its tests (render/, gpu/).
+GRASPXR_TEST_PACKAGES=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers)
 
 graspxr_missing_packages() {
     local missing=()

@@ -55,13 +55,8 @@ fn shadow_factor(world: vec3<f32>, n: vec3<f32>) -> f32 {
     if uv.x < 0.0 || uv.x > 1.0 || uv.y < 0.0 || uv.y > 1.0 || ndc.z > 1.0 {
         return 1.0;
     }
-    let texel = 1.0 / vec2<f32>(textureDimensions(shadow_map));
-    var sum = 0.0;
-    for (var i = 0; i < 4; i++) {
-        let o = vec2<f32>(f32(i & 1) - 0.5, f32(i >> 1u) - 0.5) * texel;
-        sum += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + o, ndc.z - 0.0015);
-    }
-    return sum * 0.25;
+    // One linear-filtered comparison: the hardware's 2x2 PCF.
+    return textureSampleCompareLevel(shadow_map, shadow_sampler, uv, ndc.z - 0.0015);
 }
 
 // Metallic-roughness BRDF (glTF 2.0 appendix B): GGX distribution, Smith-Schlick
@@ -80,8 +75,11 @@ fn shade(base: vec3<f32>, metallic: f32, roughness: f32, world: vec3<f32>, norma
     let nh = max(dot(n, h), 0.0);
     let vh = max(dot(v, h), 0.0);
     let f0 = mix(vec3<f32>(0.04, 0.04, 0.04), base, metallic);
-    let fresnel = f0 + (vec3<f32>(1.0, 1.0, 1.0) - f0) * pow(1.0 - vh, 5.0);
-    let d = a * a / (PI * pow(nh * nh * (a * a - 1.0) + 1.0, 2.0));
+    let m = 1.0 - vh;
+    let m2 = m * m;
+    let fresnel = f0 + (vec3<f32>(1.0, 1.0, 1.0) - f0) * (m2 * m2 * m);
+    let q = nh * nh * (a * a - 1.0) + 1.0;
+    let d = a * a / (PI * q * q);
     let k = a * 0.5;
     let vis = 1.0 / ((nl * (1.0 - k) + k) * (nv * (1.0 - k) + k) * 4.0);
     let specular = fresnel * d * vis;

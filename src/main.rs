@@ -114,6 +114,15 @@ struct DemoArgs {
     /// Turn force feedback off (the paper's no-haptics condition).
     #[arg(long)]
     no_haptics: bool,
+    /// Do not render PNG frames of the take (OUT/frames).
+    #[arg(long)]
+    no_render: bool,
+    /// Frame rate of the rendered frames.
+    #[arg(long, default_value_t = 15.0)]
+    render_fps: f64,
+    /// Size of the rendered frames, WxH.
+    #[arg(long, value_name = "WxH", default_value = "640x360")]
+    render_size: String,
 }
 
 #[derive(Args)]
@@ -157,6 +166,10 @@ struct BenchArgs {
     /// With --loop: rate, Hz.
     #[arg(long, default_value_t = 1500.0)]
     rate: f64,
+    /// Benchmark the renderer instead: CPU time to record a stereo frame, and the frame
+    /// time at 2×1024² (submit → readback).
+    #[arg(long)]
+    render: bool,
 }
 
 fn main() {
@@ -252,14 +265,20 @@ fn render(args: RenderArgs) -> Result<()> {
         max_frames: None,
     };
     let r = render_take::render_take(&take, &world, &opts)?;
+    let validation = if r.validation.layer_enabled {
+        format!(
+            "validation: {} errors, {} warnings",
+            r.validation.errors, r.validation.warnings
+        )
+    } else {
+        "validation layer off".to_string()
+    };
     println!(
-        "wrote {} frames to {} in {:.1} s on {} (validation: {} errors, {} warnings)",
+        "wrote {} frames to {} in {:.1} s on {} ({validation})",
         r.frames,
         r.dir.display(),
         r.seconds,
         r.device,
-        r.validation.errors,
-        r.validation.warnings
     );
     Ok(())
 }
@@ -324,7 +343,22 @@ fn demo(args: DemoArgs) -> Result<()> {
         },
         opts.rate_hz
     );
-    let report = demo::run(&opts)?;
+    let (width, height) = parse_size(&args.render_size)?;
+    let scene_path = opts.scene.clone();
+    let frames_dir = opts.out.join("frames");
+    let mut report = demo::run(&opts)?;
+    if !args.no_render {
+        let scene = graspxr::sim::Scene::load(&scene_path)?;
+        let ropts = graspxr::app::render_take::RenderOptions {
+            out: frames_dir,
+            width,
+            height,
+            fps: args.render_fps,
+            progress: true,
+            ..Default::default()
+        };
+        graspxr::app::render_take::render_demo_frames(&mut report, &scene, &ropts)?;
+    }
     print!("{}", graspxr::app::summary::human(&report.summary));
     Ok(())
 }
@@ -370,6 +404,30 @@ fn export(args: ExportArgs) -> Result<()> {
 
 fn bench(args: BenchArgs) -> Result<()> {
     use graspxr::bench;
+    if args.render {
+        let (rec, gpu) = if args.quick { (100, 10) } else { (1000, 60) };
+        let r = graspxr::app::render_bench::run(&shipped_scene("lift-block.toml"), rec, gpu)
+            .map_err(|e| anyhow::anyhow!("bench --render: {e}"))?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&r)?);
+        } else {
+            println!(
+                "render on {} ({}x{} x{} views, {}x MSAA, {} draws, validation {}): record CPU p50 {:.1} / p99 {:.1} µs; frame (submit → readback) p50 {:.2} / p99 {:.2} ms",
+                r.device,
+                r.width,
+                r.height,
+                r.views,
+                r.msaa,
+                r.draws,
+                if r.validation_layer { "on" } else { "off" },
+                r.record_cpu.p50_us,
+                r.record_cpu.p99_us,
+                r.frame_wall.p50_us / 1e3,
+                r.frame_wall.p99_us / 1e3
+            );
+        }
+        return Ok(());
+    }
     if args.loop_ {
         let opts = graspxr::app::demo::DemoOptions {
             scene: shipped_scene("lift-block.toml"),

@@ -3,6 +3,7 @@
 
 pub mod demo;
 pub mod loop_bench;
+pub mod render_bench;
 pub mod render_take;
 pub mod retarget;
 pub mod script;

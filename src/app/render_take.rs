@@ -211,3 +211,41 @@ pub fn render_take(
         seconds: t0.elapsed().as_secs_f64(),
     })
 }
+
+/// `graspxr demo`'s frames: renders the demo's take into `opts.out` and lists the folder
+/// in summary.json's `outputs` as `frames`. With no Vulkan on the machine it prints one
+/// line saying so and returns `Ok(None)`: the demo's other outputs stand on their own.
+pub fn render_demo_frames(
+    report: &mut super::demo::DemoReport,
+    scene: &crate::sim::Scene,
+    opts: &RenderOptions,
+) -> Result<Option<RenderReport>, RenderTakeError> {
+    let io = |p: &Path, e: &dyn std::fmt::Display| RenderTakeError::Io {
+        path: p.display().to_string(),
+        why: e.to_string(),
+    };
+    let take_path = report
+        .summary
+        .outputs
+        .get("take")
+        .map(PathBuf::from)
+        .ok_or_else(|| io(&report.summary_path, &"summary lists no take"))?;
+    let take = Take::open(&take_path).map_err(|e| io(&take_path, &e))?;
+    let world = World::new(scene).map_err(|e| io(&scene.source, &e))?;
+    let r = match render_take(&take, &world, opts) {
+        Ok(r) => r,
+        Err(e) if e.is_unavailable() => {
+            eprintln!("demo: no frames rendered: {e}");
+            return Ok(None);
+        }
+        Err(e) => return Err(e),
+    };
+    report
+        .summary
+        .outputs
+        .insert("frames".into(), r.dir.display().to_string());
+    let json =
+        serde_json::to_string_pretty(&report.summary).map_err(|e| io(&report.summary_path, &e))?;
+    std::fs::write(&report.summary_path, json).map_err(|e| io(&report.summary_path, &e))?;
+    Ok(Some(r))
+}

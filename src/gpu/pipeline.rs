@@ -78,6 +78,9 @@ pub struct PipelineDesc<'a> {
     pub depth_write: bool,
     /// Constant and slope depth bias (shadow maps).
     pub depth_bias: Option<(f32, f32)>,
+    /// BACK for closed, outward-wound (counter-clockwise seen from outside) meshes; NONE
+    /// for meshes whose winding is not known (imported skins, flipped overlay primitives).
+    pub cull: vk::CullModeFlags,
 }
 
 pub struct Pipeline {
@@ -125,11 +128,9 @@ impl Pipeline {
         let viewport = vk::PipelineViewportStateCreateInfo::default()
             .viewport_count(1)
             .scissor_count(1);
-        // No culling: procedural and imported meshes are not guaranteed to wind alike, and
-        // the depth test hides back faces of closed meshes anyway.
         let mut raster = vk::PipelineRasterizationStateCreateInfo::default()
             .polygon_mode(vk::PolygonMode::FILL)
-            .cull_mode(vk::CullModeFlags::NONE)
+            .cull_mode(desc.cull)
             .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
             .line_width(1.0);
         if let Some((constant, slope)) = desc.depth_bias {

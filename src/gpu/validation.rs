@@ -57,14 +57,18 @@ pub(crate) unsafe extern "system" fn callback(
         vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
             | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
     );
-    if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::ERROR) {
+    if !counted {
+        // Loader housekeeping ("found no drivers" before a NoDevice error that says the
+        // same in one line; layer manifests) is for `RUST_LOG=info` readers only.
+        log::info!(target: "vulkan", "{message}");
+    } else if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::ERROR) {
         log::error!(target: "vulkan", "{message}");
-        if let (Some(c), true) = (counters, counted) {
+        if let Some(c) = counters {
             c.errors.fetch_add(1, Ordering::Relaxed);
         }
     } else if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::WARNING) {
         log::warn!(target: "vulkan", "{message}");
-        if let (Some(c), true) = (counters, counted) {
+        if let Some(c) = counters {
             c.warnings.fetch_add(1, Ordering::Relaxed);
         }
     } else if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::INFO) {

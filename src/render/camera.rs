@@ -73,7 +73,9 @@ pub fn vulkan_perspective(fov_y_rad: f32, aspect: f32, near: f32, far: f32) -> M
 
 impl Camera {
     fn right(&self) -> Vec3 {
-        (self.target - self.eye).cross(self.up).normalize_or(Vec3::X)
+        (self.target - self.eye)
+            .cross(self.up)
+            .normalize_or(Vec3::X)
     }
 
     /// The mono view for an image of `aspect` = width / height.
@@ -180,7 +182,12 @@ impl FromStr for Camera {
         if (cam.target - cam.eye).length() < 1e-4 {
             return Err(err("eye and target coincide"));
         }
-        if (cam.target - cam.eye).normalize().cross(cam.up.normalize_or_zero()).length() < 1e-4 {
+        if (cam.target - cam.eye)
+            .normalize()
+            .cross(cam.up.normalize_or_zero())
+            .length()
+            < 1e-4
+        {
             return Err(err("up is parallel to the view direction"));
         }
         Ok(cam)
@@ -196,7 +203,10 @@ mod tests {
         let cam = Camera::default();
         let v = cam.mono(16.0 / 9.0);
         let c = v.project(cam.target, 640, 360).unwrap();
-        assert!((c.x - 320.0).abs() < 1e-3 && (c.y - 180.0).abs() < 1e-3, "{c}");
+        assert!(
+            (c.x - 320.0).abs() < 1e-3 && (c.y - 180.0).abs() < 1e-3,
+            "{c}"
+        );
         // A point above the target is higher in the image (smaller row).
         let above = v.project(cam.target + Vec3::Y * 0.05, 640, 360).unwrap();
         assert!(above.y < c.y - 10.0, "{above} vs {c}");

@@ -49,6 +49,7 @@ impl HandPass {
                 depth_test: true,
                 depth_write: true,
                 depth_bias: None,
+                cull: vk::CullModeFlags::NONE,
             },
         )?;
         Ok(Self { pipeline })

@@ -10,7 +10,7 @@ use super::uniforms::DrawPush;
 use crate::gpu::pipeline::PipelineLayout;
 use crate::gpu::recorder::Recorder;
 use crate::gpu::shader::ShaderModule;
-use crate::gpu::{GpuContext, GpuError, Pipeline, PipelineDesc};
+use crate::gpu::{GpuContext, GpuError, Pipeline, PipelineDesc, vk};
 
 pub struct OverlayPass {
     opaque: Pipeline,
@@ -40,6 +40,7 @@ impl OverlayPass {
                     depth_test: true,
                     depth_write: !blend,
                     depth_bias: None,
+                    cull: vk::CullModeFlags::NONE,
                 },
             )
         };

@@ -137,7 +137,10 @@ impl Renderer {
         )?;
         let material_layout = SetLayout::new(
             ctx,
-            &[(0, D::SAMPLED_IMAGE, S::FRAGMENT), (1, D::SAMPLER, S::FRAGMENT)],
+            &[
+                (0, D::SAMPLED_IMAGE, S::FRAGMENT),
+                (1, D::SAMPLER, S::FRAGMENT),
+            ],
         )?;
         let layout = PipelineLayout::new(ctx, &[&frame_layout, &material_layout])?;
         let pool = Pool::new(ctx, MAX_TEXTURES + 1)?;
@@ -169,7 +172,11 @@ impl Renderer {
             frame_set,
             &[
                 Write::Buffer(0, D::UNIFORM_BUFFER, uniforms.handle()),
-                Write::SampledImage(1, shadow.map.view(), vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL),
+                Write::SampledImage(
+                    1,
+                    shadow.map.view(),
+                    vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                ),
                 Write::Sampler(2, shadow_sampler.handle()),
                 Write::Buffer(3, D::STORAGE_BUFFER, joints.handle()),
             ],

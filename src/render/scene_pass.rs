@@ -46,6 +46,7 @@ impl ScenePass {
                 depth_test: true,
                 depth_write: true,
                 depth_bias: None,
+                cull: vk::CullModeFlags::BACK,
             },
         )?;
         Ok(Self { pipeline })

@@ -33,8 +33,7 @@ impl ShadowPass {
                 },
                 layers: 1,
                 samples: vk::SampleCountFlags::TYPE_1,
-                usage: vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT
-                    | vk::ImageUsageFlags::SAMPLED,
+                usage: vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT | vk::ImageUsageFlags::SAMPLED,
             },
         )?;
         let shader = ShaderModule::embedded(ctx, "shadow")?;
@@ -66,6 +65,7 @@ impl ShadowPass {
                     depth_test: true,
                     depth_write: true,
                     depth_bias: Some((1.25, 1.75)),
+                    cull: vk::CullModeFlags::NONE,
                 },
             )
         };
