@@ -17,8 +17,8 @@ fn proxy_spheres_land_within_2px_of_the_projected_fingertips() {
     let (held, free) = contact_and_free(&records);
     let mut fx = Fixture::new(ctx.clone(), &world);
     let layers = Layers::parse("-all,+proxies").unwrap();
-    // Looking at the first target (block-100g at x = -0.08 m) from 0.3 m.
-    let camera: Camera = "eye=-0.08,0.2,0.25;target=-0.08,0.05,0;fov=45"
+    // Looking at the first target (block-100g at x = -0.08 m) from 0.17 m.
+    let camera: Camera = "eye=-0.08,0.12,0.15;target=-0.08,0.04,0;fov=45"
         .parse()
         .unwrap();
     let (w, h) = (240, 180);

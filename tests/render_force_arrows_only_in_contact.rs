@@ -17,7 +17,7 @@ fn force_arrows_appear_only_when_in_contact() {
     let mut fx = Fixture::new(ctx.clone(), &world);
     let layers = Layers::parse("-all,+arrows").unwrap();
     // Far enough that arrows at twice the scale stay inside the image.
-    let camera: Camera = "eye=-0.08,0.3,0.5;target=-0.08,0.08,0;fov=45"
+    let camera: Camera = "eye=-0.08,0.16,0.24;target=-0.08,0.06,0;fov=45"
         .parse()
         .unwrap();
     let (w, h) = (320, 240);

@@ -55,8 +55,8 @@ impl Default for Camera {
     /// sit within ±0.15 m of the origin and are lifted up to 0.1 m.
     fn default() -> Self {
         Self {
-            eye: Vec3::new(0.0, 0.30, 0.50),
-            target: Vec3::new(0.0, 0.09, 0.0),
+            eye: Vec3::new(0.0, 0.24, 0.36),
+            target: Vec3::new(0.0, 0.08, 0.0),
             up: Vec3::Y,
             fov_y_deg: 45.0,
             near: 0.01,
@@ -102,10 +102,11 @@ impl Camera {
     }
 
     fn view_from(&self, eye: Vec3, aspect: f32) -> View {
-        // Parallel eyes: each looks along the centre line, not at the target.
-        let dir = self.target - self.eye;
+        // Parallel eyes: each looks along the centre line, not at the target. glam wants
+        // unit vectors here (an unnormalised direction scales view depth).
+        let dir = (self.target - self.eye).normalize();
         View {
-            view: glam::camera::rh::view::look_to_mat4(eye, dir, self.up),
+            view: glam::camera::rh::view::look_to_mat4(eye, dir, self.up.normalize()),
             proj: vulkan_perspective(self.fov_y_deg.to_radians(), aspect, self.near, self.far),
             eye,
         }
@@ -130,17 +131,17 @@ impl FromStr for Camera {
         match s.trim() {
             "" | "front" => return Ok(cam),
             "side" => {
-                cam.eye = Vec3::new(0.45, 0.2, 0.0);
+                cam.eye = Vec3::new(0.36, 0.16, 0.0);
                 return Ok(cam);
             }
             "top" => {
-                cam.eye = Vec3::new(0.0, 0.55, 0.05);
+                cam.eye = Vec3::new(0.0, 0.42, 0.02);
                 cam.up = Vec3::NEG_Z;
                 return Ok(cam);
             }
             "close" => {
-                cam.eye = Vec3::new(0.0, 0.16, 0.26);
-                cam.target = Vec3::new(0.0, 0.06, 0.0);
+                cam.eye = Vec3::new(0.0, 0.13, 0.18);
+                cam.target = Vec3::new(0.0, 0.05, 0.0);
                 return Ok(cam);
             }
             _ => {}
@@ -202,6 +203,14 @@ mod tests {
     fn target_projects_to_image_centre_and_up_is_up() {
         let cam = Camera::default();
         let v = cam.mono(16.0 / 9.0);
+        // Pinhole check: a 10 cm bar across the view at the target's distance d spans
+        // f·0.1/d pixels, f = (h/2)/tan(fov/2).
+        let d = (cam.target - cam.eye).length();
+        let right = (cam.target - cam.eye).cross(cam.up).normalize();
+        let a = v.project(cam.target - right * 0.05, 640, 360).unwrap();
+        let b = v.project(cam.target + right * 0.05, 640, 360).unwrap();
+        let f = 180.0 / (cam.fov_y_deg.to_radians() * 0.5).tan();
+        assert!(((b - a).length() - f * 0.1 / d).abs() < 0.01, "{a} {b}");
         let c = v.project(cam.target, 640, 360).unwrap();
         assert!(
             (c.x - 320.0).abs() < 1e-3 && (c.y - 180.0).abs() < 1e-3,
