@@ -5,8 +5,8 @@
 //! [`RenderTarget`]s it does not own: the offscreen target here, and later a window
 //! swapchain image or an OpenXR swapchain image (2-layer array) wrapped the same way.
 //!
-//! Every `unsafe` block carries a `// SAFETY:` comment saying why the Vulkan rules hold.
-#![allow(unsafe_code)]
+//! `unsafe` is allowed for this module only (lib.rs); every `unsafe` block carries a
+//! `// SAFETY:` comment saying why the Vulkan rules hold.
 
 pub mod buffer;
 pub mod commands;
