@@ -52,11 +52,11 @@ pub struct Camera {
 
 impl Default for Camera {
     /// Looking at a tabletop task from the front, slightly above: the shipped scenes' objects
-    /// sit within ±0.15 m of the origin and are lifted up to 0.1 m.
+    /// sit within ±0.15 m of the origin, are up to 0.1 m tall and are lifted up to 0.1 m.
     fn default() -> Self {
         Self {
-            eye: Vec3::new(0.0, 0.24, 0.36),
-            target: Vec3::new(0.0, 0.08, 0.0),
+            eye: Vec3::new(0.0, 0.27, 0.42),
+            target: Vec3::new(0.0, 0.10, 0.0),
             up: Vec3::Y,
             fov_y_deg: 45.0,
             near: 0.01,
