@@ -78,3 +78,45 @@ pub(crate) unsafe extern "system" fn callback(
     }
     vk::FALSE
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::gpu::{ContextOptions, GpuContext};
+    use ash::vk;
+
+    /// The zero-message assertions of the rendering tests mean something only if a real
+    /// validation error is counted: provoke one (a zero-sized buffer, VUID-VkBufferCreateInfo-
+    /// size-00912) and watch the error count rise.
+    #[test]
+    fn a_provoked_validation_error_is_counted() {
+        let ctx = match GpuContext::new(&ContextOptions {
+            validation: true,
+            pipeline_cache_path: None,
+        }) {
+            Ok(c) => c,
+            Err(e) if e.is_unavailable() => {
+                eprintln!("a_provoked_validation_error_is_counted: skipped, no Vulkan: {e}");
+                return;
+            }
+            Err(e) => panic!("{e}"),
+        };
+        assert!(ctx.validation_enabled(), "install vulkan-validationlayers");
+        let before = ctx.validation_counts();
+        assert_eq!(before.errors, 0);
+        let info = vk::BufferCreateInfo::default()
+            .size(0)
+            .usage(vk::BufferUsageFlags::UNIFORM_BUFFER);
+        // SAFETY: deliberately invalid create info (size 0); lavapipe tolerates it and the
+        // layer reports it. The buffer, if made, is destroyed before the context.
+        let made = unsafe { ctx.device().create_buffer(&info, None) };
+        if let Ok(b) = made {
+            // SAFETY: the buffer is unused.
+            unsafe { ctx.device().destroy_buffer(b, None) };
+        }
+        let after = ctx.validation_counts();
+        assert!(
+            after.errors > before.errors,
+            "the layer's error was not counted: {after:?}"
+        );
+    }
+}

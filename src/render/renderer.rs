@@ -406,7 +406,9 @@ impl Renderer {
 
     /// Records the whole frame into `cmd`: shadow map, then the main pass into `target`
     /// (resolving MSAA into it), leaving it in `target.final_layout`. Call [`Self::prepare`]
-    /// first. Views must number `target.layers`.
+    /// first. Views must number `target.layers`. A caller recording into its own command
+    /// buffer (window, XR) must have waited for that buffer's previous submission before
+    /// `prepare`, since both read the same uniform buffers.
     pub fn record(
         &mut self,
         cmd: vk::CommandBuffer,
