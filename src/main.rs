@@ -264,7 +264,7 @@ fn render(args: RenderArgs) -> Result<()> {
         progress: true,
         max_frames: None,
     };
-    let r = render_take::render_take(&take, &world, &opts)?;
+    let r = render_take::render_take(&take, &world, Some(&scene), &opts)?;
     let validation = if r.validation.layer_enabled {
         format!(
             "validation: {} errors, {} warnings",

@@ -118,6 +118,37 @@ pub fn scene_binding(
     })
 }
 
+/// Objects made of one glTF mesh part take that file's material (base colour factor,
+/// metallic, roughness) instead of the scene colour: the file's author chose it. Their base
+/// colour texture is not applied: the sim's meshes carry no texture coordinates.
+pub fn apply_gltf_materials(binding: &mut SceneBinding, scene: &crate::sim::Scene) {
+    use crate::render::material::load_gltf_material;
+    for (o, spec) in binding.objects.iter_mut().zip(&scene.objects) {
+        let [part] = spec.parts.as_slice() else {
+            continue;
+        };
+        let crate::sim::scene::ShapeSpec::Mesh { path, .. } = &part.shape else {
+            continue;
+        };
+        let is_gltf = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"));
+        if !is_gltf {
+            continue;
+        }
+        match load_gltf_material(path) {
+            Ok(Some(m)) => {
+                o.material.base_colour = m.base_colour;
+                o.material.metallic = m.metallic;
+                o.material.roughness = m.roughness;
+            }
+            Ok(None) => {}
+            Err(e) => log::warn!("{e}; using the scene colour"),
+        }
+    }
+}
+
 /// The records shown at `fps`: the first record at or after each frame time.
 pub fn frame_records(frames: &[TickRecord], fps: f64) -> Vec<&TickRecord> {
     let mut next = frames.first().map_or(0.0, |r| r.time_s);
@@ -134,10 +165,12 @@ pub fn frame_records(frames: &[TickRecord], fps: f64) -> Vec<&TickRecord> {
         .collect()
 }
 
-/// Renders `take` (recorded in `world`'s scene) to `opts.out/frame-NNNNN.png`.
+/// Renders `take` (recorded in `world`'s scene) to `opts.out/frame-NNNNN.png`. With the
+/// scene, glTF mesh objects get their files' materials ([`apply_gltf_materials`]).
 pub fn render_take(
     take: &Take,
     world: &World,
+    scene: Option<&crate::sim::Scene>,
     opts: &RenderOptions,
 ) -> Result<RenderReport, RenderTakeError> {
     let t0 = Instant::now();
@@ -155,7 +188,10 @@ pub fn render_take(
         .map_err(|_| RenderTakeError::Hand(take.header.hand.clone()))?;
     let ctx = GpuContext::new(&ContextOptions::default())?;
     let mut renderer = Renderer::new(&ctx, RendererOptions::default())?;
-    let binding = scene_binding(&mut renderer, world, Some(HandRig::procedural(hand)))?;
+    let mut binding = scene_binding(&mut renderer, world, Some(HandRig::procedural(hand)))?;
+    if let Some(scene) = scene {
+        apply_gltf_materials(&mut binding, scene);
+    }
     let layers = if opts.stereo { 2 } else { 1 };
     let target = OffscreenTarget::new(&ctx, opts.width, opts.height, layers)?;
     let views = Renderer::views_for(&opts.camera, target.extent(), opts.stereo);
@@ -232,7 +268,7 @@ pub fn render_demo_frames(
         .ok_or_else(|| io(&report.summary_path, &"summary lists no take"))?;
     let take = Take::open(&take_path).map_err(|e| io(&take_path, &e))?;
     let world = World::new(scene).map_err(|e| io(&scene.source, &e))?;
-    let r = match render_take(&take, &world, opts) {
+    let r = match render_take(&take, &world, Some(scene), opts) {
         Ok(r) => r,
         Err(e) if e.is_unavailable() => {
             eprintln!("demo: no frames rendered: {e}");

@@ -146,3 +146,38 @@ pub fn decode_png_rgba8(bytes: &[u8]) -> Result<(u32, u32, Vec<u8>), String> {
     };
     Ok((w, h, rgba))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn png_textures_decode_to_rgba8() {
+        let path = std::env::temp_dir().join(format!("graspxr-tex-{}.png", std::process::id()));
+        let texels = [10u8, 20, 30, 255, 200, 100, 50, 128];
+        crate::render::output::write_png(&path, 2, 1, &texels).unwrap();
+        let (w, h, rgba) = decode_png_rgba8(&std::fs::read(&path).unwrap()).unwrap();
+        assert_eq!((w, h), (2, 1));
+        assert_eq!(rgba, texels);
+        let _ = std::fs::remove_file(&path);
+        assert!(decode_png_rgba8(b"not a png").unwrap_err().contains("PNG"));
+    }
+
+    #[test]
+    fn gltf_material_factors_are_read() {
+        let glb = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../shared/assets/hands/generic-hand-right.glb");
+        if !glb.exists() {
+            eprintln!("skipped: {} absent", glb.display());
+            return;
+        }
+        let m = load_gltf_material(&glb).unwrap().expect("a primitive");
+        assert!(
+            m.base_colour.iter().all(|c| (0.0..=1.0).contains(c)),
+            "{m:?}"
+        );
+        assert!((0.0..=1.0).contains(&m.metallic) && (0.0..=1.0).contains(&m.roughness));
+        let e = load_gltf_material(std::path::Path::new("/nonexistent.glb")).unwrap_err();
+        assert!(e.to_string().starts_with("/nonexistent.glb"), "{e}");
+    }
+}
