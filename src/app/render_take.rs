@@ -186,7 +186,7 @@ pub fn render_take(
         .hand
         .parse()
         .map_err(|_| RenderTakeError::Hand(take.header.hand.clone()))?;
-    let ctx = GpuContext::new(&ContextOptions::default())?;
+    let ctx = GpuContext::new(&ContextOptions::with_user_cache())?;
     let mut renderer = Renderer::new(&ctx, RendererOptions::default())?;
     let mut binding = scene_binding(&mut renderer, world, Some(HandRig::procedural(hand)))?;
     if let Some(scene) = scene {

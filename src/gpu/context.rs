@@ -41,6 +41,22 @@ impl Default for ContextOptions {
     }
 }
 
+impl ContextOptions {
+    /// The defaults plus a pipeline cache kept in the user's cache folder
+    /// (`$XDG_CACHE_HOME/graspxr/pipeline-cache.bin`, else `~/.cache/…`), so later runs
+    /// skip shader compilation on drivers that cache (the CLI uses this; tests do not).
+    pub fn with_user_cache() -> Self {
+        let base = std::env::var_os("XDG_CACHE_HOME")
+            .map(PathBuf::from)
+            .filter(|p| p.is_absolute())
+            .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")));
+        Self {
+            pipeline_cache_path: base.map(|b| b.join("graspxr").join("pipeline-cache.bin")),
+            ..Self::default()
+        }
+    }
+}
+
 /// What the device is, for reports.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct DeviceInfo {
@@ -71,7 +87,7 @@ pub struct Shared {
 // destroyed; it is only read through atomics, so sharing it across threads is sound. All
 // other fields are Vulkan handles or ash tables, which are Send + Sync.
 unsafe impl Send for Shared {}
-// SAFETY: as above; the queue is externally synchronized by `submit_lock` users (GpuContext).
+// SAFETY: as above; queue access is externally synchronized by GpuContext::queue_lock.
 unsafe impl Sync for Shared {}
 
 /// The Vulkan context. Cheap to clone (an `Arc`).
