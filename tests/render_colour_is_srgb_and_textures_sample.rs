@@ -71,6 +71,7 @@ fn linear_grey_is_srgb_encoded_and_a_texture_colours_a_sphere() {
             roughness: 0.8,
             texture: tex,
         },
+        casts_shadow: true,
     });
     renderer.render_offscreen(&frame, &views, &target).unwrap();
     let px = target.pixels().unwrap();

@@ -104,6 +104,7 @@ pub fn scene_binding(
             mesh,
             material,
             mu_static: o.friction.static_mu,
+            casts_shadow: i != crate::sim::GROUND_INDEX,
         });
     }
     if let Some(r) = &rig {

@@ -151,6 +151,9 @@ pub struct SceneObject {
     pub material: Material,
     /// Static friction against the fingertip pad, for the friction cone overlay.
     pub mu_static: f64,
+    /// Whether it is drawn into the shadow map. The ground, lowest of all, shadows nothing
+    /// and would cost the shadow pass a full-map fill (half of a lavapipe frame).
+    pub casts_shadow: bool,
 }
 
 /// What stays fixed over a take: the objects' meshes and materials, the hand rig, and
@@ -172,6 +175,7 @@ pub struct ObjectDraw {
     pub mesh: MeshId,
     pub model: Mat4,
     pub material: Material,
+    pub casts_shadow: bool,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -273,6 +277,7 @@ impl FrameDesc {
                     mesh: o.mesh,
                     model: mat(&record.objects[i]),
                     material: o.material,
+                    casts_shadow: o.casts_shadow,
                 });
             }
         }

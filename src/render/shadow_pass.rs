@@ -104,7 +104,7 @@ impl ShadowPass {
         if frame.shadows {
             rec.bind_pipeline(&self.rigid);
             rec.bind_sets(dc.layout, 0, &[dc.frame_set]);
-            for o in &frame.objects {
+            for o in frame.objects.iter().filter(|o| o.casts_shadow) {
                 let mesh = &dc.meshes[o.mesh.0];
                 let push = DrawPush {
                     model: o.model,
