@@ -6,8 +6,10 @@ set -euo pipefail
 
 # Build: a C toolchain for -sys crates and pkg-config; ALSA headers for kira's cpal backend.
 GRASPXR_BUILD_PACKAGES=(gcc pkg-config libasound2-dev)
-# Tests and runtime: nothing beyond the build yet.
-GRASPXR_TEST_PACKAGES=()
+# Tests and runtime: the Vulkan loader, lavapipe (Mesa's CPU Vulkan driver) and the Khronos
+# validation layer, for the renderer and its tests (render/, gpu/).
+# The desktop-window test runs the real window in Xvfb and injects input with xdotool.
+GRASPXR_TEST_PACKAGES=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers xvfb xdotool)
 
 graspxr_missing_packages() {
     local missing=()

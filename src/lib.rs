@@ -15,10 +15,13 @@ pub mod audio;
 pub mod bench;
 pub mod device;
 pub mod geom;
+#[allow(unsafe_code)] // the Vulkan zone (DESIGN §2); every block has a SAFETY comment
+pub mod gpu;
 pub mod grasp;
 pub mod hand;
 pub mod math;
 pub mod record;
+pub mod render;
 pub mod rt;
 pub mod sim;
 pub mod take;

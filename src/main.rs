@@ -30,6 +30,81 @@ enum Command {
     Retarget(RetargetArgs),
     /// Re-run a take's inputs through the current pipeline and physics; report the difference.
     Replay(ReplayArgs),
+    /// Render a take to numbered PNG frames (Vulkan; lavapipe works).
+    Render(RenderArgs),
+    /// Live manipulation: the scene on the real-time loop in a desktop window (mouse or
+    /// scripted device) with the shaping panel.
+    Run(RunArgs),
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// Open the desktop window (the only live mode of this build; the headset mode is next).
+    #[arg(long)]
+    desktop: bool,
+    /// Scene file (default: assets/scenes/lift-block.toml).
+    #[arg(long, value_name = "PATH")]
+    scene: Option<PathBuf>,
+    /// Hand morphology (default: the scene's first).
+    #[arg(long, value_name = "NAME")]
+    hand: Option<String>,
+    /// Where the fingertips come from: `mouse` (mouse + keyboard) or `scripted` (the scene's
+    /// task played by the simulated operator).
+    #[arg(long, default_value = "mouse")]
+    device: String,
+    /// Real-time loop rate, Hz.
+    #[arg(long, default_value_t = 1500.0)]
+    rate: f64,
+    /// `mono`, `sbs` (side-by-side stereo) or `anaglyph`.
+    #[arg(long, default_value = "mono")]
+    display: String,
+    #[arg(long)]
+    fullscreen: bool,
+    /// Window size, WxH.
+    #[arg(long, value_name = "WxH", default_value = "1280x720")]
+    size: String,
+    /// Folder for takes and shaping-sample files.
+    #[arg(long, value_name = "DIR", default_value = "out/takes")]
+    takes: PathBuf,
+    /// Write window frame number --capture-frame to this PNG.
+    #[arg(long, value_name = "PNG")]
+    capture: Option<PathBuf>,
+    #[arg(long, default_value_t = 30)]
+    capture_frame: u64,
+    /// Close after this many frames.
+    #[arg(long, value_name = "N")]
+    exit_after_frames: Option<u64>,
+    /// Write a JSON report at exit (frames, validation counts, final hand state).
+    #[arg(long, value_name = "JSON")]
+    report: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// The take file.
+    take: PathBuf,
+    /// Output folder for frame-NNNNN.png.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Two views in one multiview pass, written side by side (left eye left).
+    #[arg(long)]
+    stereo: bool,
+    /// Size of one view, WxH.
+    #[arg(long, value_name = "WxH", default_value = "1280x720")]
+    size: String,
+    /// Frames per second of take time.
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+    /// A preset (front, side, top, close) or `eye=x,y,z;target=x,y,z;fov=deg[;ipd=m]`.
+    #[arg(long, default_value = "front", allow_hyphen_values = true)]
+    camera: String,
+    /// Layers to switch on/off over the defaults, e.g. `+frame,+cones,-ghosts`
+    /// (scene, hand, shadows, ghosts, proxies, arrows, frame, cones, tint, all).
+    #[arg(long, default_value = "", allow_hyphen_values = true)]
+    layers: String,
+    /// Scene the take was recorded in; default: assets/scenes/<scene>.toml.
+    #[arg(long, value_name = "PATH")]
+    scene: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -101,6 +176,15 @@ struct DemoArgs {
     /// Turn force feedback off (the paper's no-haptics condition).
     #[arg(long)]
     no_haptics: bool,
+    /// Do not render PNG frames of the take (OUT/frames).
+    #[arg(long)]
+    no_render: bool,
+    /// Frame rate of the rendered frames.
+    #[arg(long, default_value_t = 15.0)]
+    render_fps: f64,
+    /// Size of the rendered frames, WxH.
+    #[arg(long, value_name = "WxH", default_value = "640x360")]
+    render_size: String,
 }
 
 #[derive(Args)]
@@ -148,6 +232,10 @@ struct BenchArgs {
     /// With --loop: rate, Hz.
     #[arg(long, default_value_t = 1500.0)]
     rate: f64,
+    /// Benchmark the renderer instead: CPU time to record a stereo frame, and the frame
+    /// time at 2×1024² (submit → readback).
+    #[arg(long)]
+    render: bool,
 }
 
 fn main() {
@@ -166,7 +254,64 @@ fn run(cli: Cli) -> Result<()> {
         Command::Export(args) => export(args),
         Command::Retarget(args) => retarget(args),
         Command::Replay(args) => replay(args),
+        Command::Render(args) => render(args),
+        Command::Run(args) => run_live(args),
     }
+}
+
+fn run_live(args: RunArgs) -> Result<()> {
+    use graspxr::app::desktop::window::{DesktopOptions, run};
+    use graspxr::app::live::{LiveDevice, LiveOptions};
+    if !args.desktop {
+        eprintln!("graspxr run: desktop window (the headset mode is not in this build yet)");
+    }
+    let (w, h) = parse_size(&args.size)?;
+    let device = match args.device.as_str() {
+        "mouse" => LiveDevice::Mouse,
+        "scripted" => LiveDevice::Scripted,
+        other => anyhow::bail!("--device {other}: use `mouse` or `scripted`"),
+    };
+    let display = match args.display.as_str() {
+        "mono" => graspxr::ui::DisplayMode::Mono,
+        "sbs" | "side-by-side" => graspxr::ui::DisplayMode::SideBySide,
+        "anaglyph" => graspxr::ui::DisplayMode::Anaglyph,
+        other => anyhow::bail!("--display {other}: use mono, sbs or anaglyph"),
+    };
+    let hand = args
+        .hand
+        .as_deref()
+        .map(|h| h.parse().map_err(|e| anyhow::anyhow!("--hand {h}: {e}")))
+        .transpose()?;
+    let opts = DesktopOptions {
+        live: LiveOptions {
+            scene: args
+                .scene
+                .unwrap_or_else(|| shipped_scene("lift-block.toml")),
+            hand,
+            device,
+            rate_hz: args.rate,
+            takes_dir: args.takes,
+            realtime_priority: true,
+        },
+        display,
+        fullscreen: args.fullscreen,
+        size: (w, h),
+        capture: args.capture,
+        capture_frame: args.capture_frame,
+        exit_after_frames: args.exit_after_frames,
+        report: args.report,
+    };
+    let r = run(opts)?;
+    let v = r
+        .validation
+        .as_ref()
+        .map(|v| format!(", validation {} errors / {} warnings", v.errors, v.warnings))
+        .unwrap_or_default();
+    eprintln!(
+        "{} frames in {:.1} s on {}{v}",
+        r.frames, r.seconds, r.device
+    );
+    Ok(())
 }
 
 fn take_scene(take: &std::path::Path, scene: Option<PathBuf>) -> Result<PathBuf> {
@@ -257,6 +402,63 @@ fn audio(args: AudioArgs) -> Result<()> {
     Ok(())
 }
 
+/// `WxH` → (W, H), both positive.
+fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .and_then(|(w, h)| Some((w.trim().parse::<u32>().ok()?, h.trim().parse::<u32>().ok()?)))
+        .filter(|&(w, h)| w > 0 && h > 0 && w <= 8192 && h <= 8192)
+        .ok_or_else(|| anyhow::anyhow!("--size {s}: expected WxH in pixels, e.g. 1280x720"))?;
+    Ok((w, h))
+}
+
+fn render(args: RenderArgs) -> Result<()> {
+    use graspxr::app::render_take;
+    let (width, height) = parse_size(&args.size)?;
+    let camera: graspxr::render::Camera = args.camera.parse()?;
+    let layers = graspxr::render::Layers::parse(&args.layers)
+        .map_err(|e| anyhow::anyhow!("--layers: {e}"))?;
+    let take = graspxr::take::format::Take::open(&args.take)?;
+    let scene_path = args
+        .scene
+        .unwrap_or_else(|| shipped_scene(&format!("{}.toml", take.header.scene)));
+    let scene = graspxr::sim::Scene::load(&scene_path).with_context(|| {
+        format!(
+            "the take's scene `{}` (give it with --scene)",
+            take.header.scene
+        )
+    })?;
+    let world = graspxr::sim::World::new(&scene)?;
+    let opts = render_take::RenderOptions {
+        out: args.out,
+        width,
+        height,
+        stereo: args.stereo,
+        fps: args.fps,
+        camera,
+        layers,
+        progress: true,
+        max_frames: None,
+    };
+    let r = render_take::render_take(&take, &world, Some(&scene), &opts)?;
+    let validation = if r.validation.layer_enabled {
+        format!(
+            "validation: {} errors, {} warnings",
+            r.validation.errors, r.validation.warnings
+        )
+    } else {
+        "validation layer off".to_string()
+    };
+    println!(
+        "wrote {} frames to {} in {:.1} s on {} ({validation})",
+        r.frames,
+        r.dir.display(),
+        r.seconds,
+        r.device,
+    );
+    Ok(())
+}
+
 fn replay(args: ReplayArgs) -> Result<()> {
     let scene = take_scene(&args.take, args.scene)?;
     let r = graspxr::app::retarget::replay(&args.take, &scene)?;
@@ -317,7 +519,22 @@ fn demo(args: DemoArgs) -> Result<()> {
         },
         opts.rate_hz
     );
-    let report = demo::run(&opts)?;
+    let (width, height) = parse_size(&args.render_size)?;
+    let scene_path = opts.scene.clone();
+    let frames_dir = opts.out.join("frames");
+    let mut report = demo::run(&opts)?;
+    if !args.no_render {
+        let scene = graspxr::sim::Scene::load(&scene_path)?;
+        let ropts = graspxr::app::render_take::RenderOptions {
+            out: frames_dir,
+            width,
+            height,
+            fps: args.render_fps,
+            progress: true,
+            ..Default::default()
+        };
+        graspxr::app::render_take::render_demo_frames(&mut report, &scene, &ropts)?;
+    }
     print!("{}", graspxr::app::summary::human(&report.summary));
     Ok(())
 }
@@ -384,6 +601,30 @@ fn export(args: ExportArgs) -> Result<()> {
 
 fn bench(args: BenchArgs) -> Result<()> {
     use graspxr::bench;
+    if args.render {
+        let (rec, gpu) = if args.quick { (100, 10) } else { (1000, 60) };
+        let r = graspxr::app::render_bench::run(&shipped_scene("lift-block.toml"), rec, gpu)
+            .map_err(|e| anyhow::anyhow!("bench --render: {e}"))?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&r)?);
+        } else {
+            println!(
+                "render on {} ({}x{} x{} views, {}x MSAA, {} draws, validation {}): record CPU p50 {:.1} / p99 {:.1} µs; frame (submit → readback) p50 {:.2} / p99 {:.2} ms",
+                r.device,
+                r.width,
+                r.height,
+                r.views,
+                r.msaa,
+                r.draws,
+                if r.validation_layer { "on" } else { "off" },
+                r.record_cpu.p50_us,
+                r.record_cpu.p99_us,
+                r.frame_wall.p50_us / 1e3,
+                r.frame_wall.p99_us / 1e3
+            );
+        }
+        return Ok(());
+    }
     if args.loop_ {
         let opts = graspxr::app::demo::DemoOptions {
             scene: shipped_scene("lift-block.toml"),

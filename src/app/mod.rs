@@ -5,6 +5,8 @@ pub mod demo;
 pub mod desktop;
 pub mod live;
 pub mod loop_bench;
+pub mod render_bench;
+pub mod render_take;
 pub mod retarget;
 pub mod script;
 pub mod summary;

@@ -45,7 +45,7 @@ pub struct ViewBasis {
 }
 
 /// Keys the mapper understands (the window layer translates its key codes).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum MouseKey {
     Open,
     Close,

@@ -113,6 +113,10 @@ pub struct UiModel {
     /// Samples of history kept per finger.
     pub force_history: usize,
     pub status: LoopStatus,
+    /// Screen rectangles (points: min x, min y, max x, max y) of the last frame's labelled
+    /// controls, by label: what a pointer (an XR aim ray, a test's injected click) needs to
+    /// hit a control without knowing the layout.
+    pub widget_rects: Vec<(String, [f32; 4])>,
 }
 
 impl UiModel {
@@ -133,7 +137,16 @@ impl UiModel {
             forces: Default::default(),
             force_history: 600,
             status: LoopStatus::default(),
+            widget_rects: Vec::new(),
         }
+    }
+
+    /// Where the control labelled `label` was drawn last frame.
+    pub fn widget_rect(&self, label: &str) -> Option<[f32; 4]> {
+        self.widget_rects
+            .iter()
+            .find(|(l, _)| l == label)
+            .map(|(_, r)| *r)
     }
 
     /// Appends one frame's per-finger normal forces to the plot history.

@@ -10,6 +10,7 @@ use crate::device::mouse::MouseMapper;
 /// Draws the panel into `ui`, editing `model`, and returns what the user asked for this frame.
 pub fn panel(ui: &mut Ui, model: &mut UiModel) -> Vec<UiAction> {
     let mut actions = Vec::new();
+    model.widget_rects.clear();
     shaping(ui, model, &mut actions);
     adaptation(ui, model, &mut actions);
     samples(ui, model, &mut actions);
@@ -27,6 +28,7 @@ fn shaping(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
         .show(ui, |ui| {
             let names = model.hand.finger_names();
             let before = model.shape;
+            let mut rects = Vec::new();
             for (i, f) in model
                 .shape
                 .fingers
@@ -36,7 +38,8 @@ fn shaping(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
             {
                 let name = names.get(i).copied().unwrap_or("finger");
                 ui.label(egui::RichText::new(name).strong());
-                ui.add(Slider::new(&mut f.sigma, 0.05..=1.5).text(format!("σ {name}")));
+                let r = ui.add(Slider::new(&mut f.sigma, 0.05..=1.5).text(format!("σ {name}")));
+                rects.push((format!("σ {name}"), r.rect));
                 ui.add(
                     Slider::new(&mut f.rho, -0.04..=0.04)
                         .text(format!("ρ {name} (m)"))
@@ -61,6 +64,11 @@ fn shaping(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
                         .fixed_decimals(3),
                 );
             }
+            model.widget_rects.extend(
+                rects
+                    .into_iter()
+                    .map(|(l, r): (String, egui::Rect)| (l, [r.min.x, r.min.y, r.max.x, r.max.y])),
+            );
             if model.shape != before {
                 actions.push(UiAction::SetShape(model.shape));
             }
