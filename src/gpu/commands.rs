@@ -109,19 +109,7 @@ impl Frame {
 
     /// Submits a command buffer already ended with [`Self::end`]; signals the fence.
     pub fn submit_recorded(&mut self, ctx: &GpuContext) -> Result<(), GpuError> {
-        let cmds = [vk::CommandBufferSubmitInfo::default().command_buffer(self.cmd)];
-        let submit = [vk::SubmitInfo2::default().command_buffer_infos(&cmds)];
-        let _q = ctx.queue_lock.lock().unwrap_or_else(|e| e.into_inner());
-        // SAFETY: the buffer is executable; the queue is externally synchronized by the lock;
-        // the fence is unsignalled (reset after each wait).
-        unsafe {
-            self.shared
-                .device
-                .queue_submit2(self.shared.queue, &submit, self.fence)
-        }
-        .call("vkQueueSubmit2")?;
-        self.pending = true;
-        Ok(())
+        self.submit_with_semaphores(ctx, &[], &[])
     }
 
     /// Submits a command buffer already ended, waiting on `wait` semaphores (at their
@@ -194,6 +182,22 @@ impl Drop for Frame {
             self.shared.device.destroy_command_pool(self.pool, None);
         }
     }
+}
+
+/// Makes a copy into `buffer` visible to host reads (readbacks after their fence).
+pub fn host_read_barrier(device: &ash::Device, cmd: vk::CommandBuffer, buffer: vk::Buffer) {
+    let barrier = [vk::BufferMemoryBarrier2::default()
+        .src_stage_mask(vk::PipelineStageFlags2::COPY)
+        .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
+        .dst_stage_mask(vk::PipelineStageFlags2::HOST)
+        .dst_access_mask(vk::AccessFlags2::HOST_READ)
+        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .buffer(buffer)
+        .size(vk::WHOLE_SIZE)];
+    let dep = vk::DependencyInfo::default().buffer_memory_barriers(&barrier);
+    // SAFETY: cmd is recording; the barrier struct is valid for the call.
+    unsafe { device.cmd_pipeline_barrier2(cmd, &dep) };
 }
 
 /// One image layout transition (synchronization2), whole subresource range of `aspect`.

@@ -30,7 +30,10 @@ impl OffscreenTarget {
                 extent: vk::Extent2D { width, height },
                 layers,
                 samples: vk::SampleCountFlags::TYPE_1,
-                usage: vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC,
+                // Sampled too: the window composites stereo pairs from it (anaglyph).
+                usage: vk::ImageUsageFlags::COLOR_ATTACHMENT
+                    | vk::ImageUsageFlags::TRANSFER_SRC
+                    | vk::ImageUsageFlags::SAMPLED,
             },
         )?;
         let bytes = u64::from(width) * u64::from(height) * 4 * u64::from(layers);
@@ -89,18 +92,7 @@ impl OffscreenTarget {
                 &regions,
             )
         };
-        let barrier = [vk::BufferMemoryBarrier2::default()
-            .src_stage_mask(vk::PipelineStageFlags2::COPY)
-            .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
-            .dst_stage_mask(vk::PipelineStageFlags2::HOST)
-            .dst_access_mask(vk::AccessFlags2::HOST_READ)
-            .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-            .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-            .buffer(self.readback.handle())
-            .size(vk::WHOLE_SIZE)];
-        let dep = vk::DependencyInfo::default().buffer_memory_barriers(&barrier);
-        // SAFETY: cmd is recording.
-        unsafe { d.cmd_pipeline_barrier2(cmd, &dep) };
+        super::commands::host_read_barrier(d, cmd, self.readback.handle());
     }
 
     /// The pixels of every layer, RGBA8 sRGB, rows top to bottom, layers one after

@@ -120,6 +120,49 @@ impl<'a> Recorder<'a> {
         }
     }
 
+    /// Begins dynamic rendering into one single-sampled colour view (no depth), cleared:
+    /// full-screen composites.
+    pub fn begin_rendering_colour(&mut self, extent: vk::Extent2D, view: vk::ImageView) {
+        let colour = [vk::RenderingAttachmentInfo::default()
+            .image_view(view)
+            .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
+            .load_op(vk::AttachmentLoadOp::DONT_CARE)
+            .store_op(vk::AttachmentStoreOp::STORE)];
+        let info = vk::RenderingInfo::default()
+            .render_area(vk::Rect2D {
+                offset: vk::Offset2D::default(),
+                extent,
+            })
+            .layer_count(1)
+            .color_attachments(&colour);
+        // SAFETY: cmd is recording; the view is alive and in COLOR_ATTACHMENT_OPTIMAL (the
+        // caller's barrier).
+        unsafe { self.device.cmd_begin_rendering(self.cmd, &info) };
+        let viewport = [vk::Viewport {
+            x: 0.0,
+            y: 0.0,
+            width: extent.width as f32,
+            height: extent.height as f32,
+            min_depth: 0.0,
+            max_depth: 1.0,
+        }];
+        let scissor = [vk::Rect2D {
+            offset: vk::Offset2D::default(),
+            extent,
+        }];
+        // SAFETY: as in begin_rendering.
+        unsafe {
+            self.device.cmd_set_viewport(self.cmd, 0, &viewport);
+            self.device.cmd_set_scissor(self.cmd, 0, &scissor);
+        }
+    }
+
+    /// A draw without vertex buffers (the vertex shader makes its positions).
+    pub fn draw(&mut self, vertices: u32) {
+        // SAFETY: cmd is recording inside a rendering scope with a pipeline bound.
+        unsafe { self.device.cmd_draw(self.cmd, vertices, 1, 0, 0) };
+    }
+
     pub fn end_rendering(&mut self) {
         // SAFETY: a rendering scope begun by begin_rendering is open.
         unsafe { self.device.cmd_end_rendering(self.cmd) };

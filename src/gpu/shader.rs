@@ -12,6 +12,7 @@ pub fn spirv(name: &str) -> Option<&'static [u8]> {
         "hand" => include_bytes!(concat!(env!("OUT_DIR"), "/hand.spv")),
         "overlay" => include_bytes!(concat!(env!("OUT_DIR"), "/overlay.spv")),
         "shadow" => include_bytes!(concat!(env!("OUT_DIR"), "/shadow.spv")),
+        "anaglyph" => include_bytes!(concat!(env!("OUT_DIR"), "/anaglyph.spv")),
         _ => return None,
     })
 }

@@ -467,22 +467,7 @@ impl WindowSurface {
                     &region,
                 )
             };
-            let host = [vk::BufferMemoryBarrier2::default()
-                .src_stage_mask(vk::PipelineStageFlags2::COPY)
-                .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
-                .dst_stage_mask(vk::PipelineStageFlags2::HOST)
-                .dst_access_mask(vk::AccessFlags2::HOST_READ)
-                .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                .buffer(buf.handle())
-                .size(vk::WHOLE_SIZE)];
-            // SAFETY: cmd is recording.
-            unsafe {
-                d.cmd_pipeline_barrier2(
-                    cmd,
-                    &vk::DependencyInfo::default().buffer_memory_barriers(&host),
-                )
-            };
+            super::commands::host_read_barrier(&d, cmd, buf.handle());
             let bgra = matches!(
                 self.format.format,
                 vk::Format::B8G8R8A8_SRGB | vk::Format::B8G8R8A8_UNORM

@@ -7,6 +7,7 @@
 //! [`hand_pass`] (GPU skinning), [`overlay_pass`]. [`frame::FrameDesc`] is built from
 //! snapshot data only, so nothing here reads `sim` or `rt` state.
 
+pub mod anaglyph_pass;
 pub mod camera;
 pub mod frame;
 pub mod hand_pass;

@@ -25,6 +25,7 @@ use crate::app::render_take::{apply_gltf_materials, scene_binding};
 use crate::device::mouse::{MouseKey, MouseMapper};
 use crate::gpu::swapchain::WindowSurface;
 use crate::gpu::{ContextOptions, GpuContext, OffscreenTarget, ValidationCounts, vk};
+use crate::render::anaglyph_pass::AnaglyphPass;
 use crate::render::{Camera, FrameDesc, Layers, Renderer, RendererOptions, SceneBinding};
 use crate::ui::{DisplayMode, panel};
 
@@ -92,6 +93,7 @@ struct Gfx {
     egui_renderer: egui_ash_renderer::Renderer<egui_ash_renderer::allocator::DefaultAllocator>,
     surface: WindowSurface,
     stereo_target: Option<OffscreenTarget>,
+    anaglyph: Option<AnaglyphPass>,
     renderer: Renderer,
     binding: SceneBinding,
     egui: egui_winit::State,
@@ -299,6 +301,7 @@ impl App {
             egui_renderer,
             surface,
             stereo_target: None,
+            anaglyph: None,
             renderer,
             binding,
             egui,
@@ -451,7 +454,11 @@ impl App {
         match self.session.model.display {
             DisplayMode::SideBySide | DisplayMode::Anaglyph => {
                 let eye_extent = vk::Extent2D {
-                    width: (view_w / 2).max(1),
+                    width: if self.session.model.display == DisplayMode::SideBySide {
+                        (view_w / 2).max(1)
+                    } else {
+                        view_w
+                    },
                     height: extent.height,
                 };
                 let fits = g
@@ -469,10 +476,22 @@ impl App {
                 let st = g.stereo_target.as_ref().expect("made above");
                 let views = Renderer::views_for(&camera, eye_extent, true);
                 g.renderer.prepare(&self.frame, &views)?;
-                g.renderer.record(cmd, &self.frame, &st.target())?;
                 let mut dst = acquired;
                 dst.target.extent.width = view_w;
-                g.surface.record_side_by_side(cmd, &st.target(), &dst);
+                if self.session.model.display == DisplayMode::SideBySide {
+                    g.renderer.record(cmd, &self.frame, &st.target())?;
+                    g.surface.record_side_by_side(cmd, &st.target(), &dst);
+                } else {
+                    // Full-width eyes for the composite (the pair is overlaid, not tiled).
+                    let mut eyes = st.target();
+                    eyes.final_layout = vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL;
+                    g.renderer.record(cmd, &self.frame, &eyes)?;
+                    if g.anaglyph.is_none() {
+                        g.anaglyph = Some(AnaglyphPass::new(&g.ctx, g.surface.format())?);
+                    }
+                    let pass = g.anaglyph.as_mut().expect("made above");
+                    pass.record(&g.ctx, cmd, &eyes, &dst.target);
+                }
             }
             DisplayMode::Mono => {
                 let mut target = acquired.target;
