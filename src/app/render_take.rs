@@ -120,15 +120,20 @@ pub fn scene_binding(
 }
 
 /// Objects made of one glTF mesh part take that file's material (base colour factor,
-/// metallic, roughness) instead of the scene colour: the file's author chose it. Their base
-/// colour texture is not applied: the sim's meshes carry no texture coordinates.
-pub fn apply_gltf_materials(binding: &mut SceneBinding, scene: &crate::sim::Scene) {
+/// metallic, roughness, base colour texture) instead of the scene colour: the file's author
+/// chose it. A textured object is drawn from the file's own triangles, which carry the
+/// texture coordinates the simulation's welded mesh drops.
+pub fn apply_gltf_materials(
+    renderer: &mut Renderer,
+    binding: &mut SceneBinding,
+    scene: &crate::sim::Scene,
+) {
     use crate::render::material::load_gltf_material;
     for (o, spec) in binding.objects.iter_mut().zip(&scene.objects) {
         let [part] = spec.parts.as_slice() else {
             continue;
         };
-        let crate::sim::scene::ShapeSpec::Mesh { path, .. } = &part.shape else {
+        let crate::sim::scene::ShapeSpec::Mesh { path, scale } = &part.shape else {
             continue;
         };
         let is_gltf = path
@@ -143,6 +148,25 @@ pub fn apply_gltf_materials(binding: &mut SceneBinding, scene: &crate::sim::Scen
                 o.material.base_colour = m.base_colour;
                 o.material.metallic = m.metallic;
                 o.material.roughness = m.roughness;
+                if let Some((w, h, texels)) = &m.texture {
+                    let textured = crate::geom::load::read_gltf_textured(path)
+                        .map_err(|e| e.to_string())
+                        .and_then(|soup| {
+                            let mesh = MeshData::from_textured(&soup, *scale, &part.offset);
+                            let id = renderer.add_mesh(&mesh).map_err(|e| e.to_string())?;
+                            let tex = renderer
+                                .add_texture(*w, *h, texels)
+                                .map_err(|e| e.to_string())?;
+                            Ok((id, tex))
+                        });
+                    match textured {
+                        Ok((mesh, tex)) => {
+                            o.mesh = mesh;
+                            o.material.texture = tex;
+                        }
+                        Err(e) => log::warn!("{}: {e}; drawn untextured", path.display()),
+                    }
+                }
             }
             Ok(None) => {}
             Err(e) => log::warn!("{e}; using the scene colour"),
@@ -191,7 +215,7 @@ pub fn render_take(
     let mut renderer = Renderer::new(&ctx, RendererOptions::default())?;
     let mut binding = scene_binding(&mut renderer, world, Some(HandRig::procedural(hand)))?;
     if let Some(scene) = scene {
-        apply_gltf_materials(&mut binding, scene);
+        apply_gltf_materials(&mut renderer, &mut binding, scene);
     }
     let layers = if opts.stereo { 2 } else { 1 };
     let target = OffscreenTarget::new(&ctx, opts.width, opts.height, layers)?;

@@ -185,6 +185,61 @@ fn read_gltf(path: &Path) -> Result<Soup, MeshError> {
     Ok(soup)
 }
 
+/// A glTF file's triangles as drawn rather than as simulated: vertices unwelded (texture
+/// seams stay split) with their texture coordinates, in the file's world frame.
+#[derive(Clone, Debug, Default)]
+pub struct TexturedSoup {
+    pub positions: Vec<DVec3>,
+    /// TEXCOORD_0 per vertex ([0, 0] where a primitive has none).
+    pub uvs: Vec<[f32; 2]>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// Reads the triangle primitives of a .gltf/.glb with TEXCOORD_0 (the renderer's view of a
+/// textured object; the simulation keeps [`load_mesh`]'s welded, validated mesh).
+pub fn read_gltf_textured(path: &Path) -> Result<TexturedSoup, MeshError> {
+    let bytes = std::fs::read(path).map_err(|e| {
+        load_error(
+            path,
+            format!("cannot read file ({e}); check the path and permissions"),
+        )
+    })?;
+    check_glb_header(path, &bytes)?;
+    let gltf = gltf::Gltf::from_slice(&bytes)
+        .map_err(|e| load_error(path, format!("not a valid glTF 2.0 file ({e})")))?;
+    let buffers = load_buffers(path, &gltf)?;
+    let mut out = TexturedSoup::default();
+    for (mesh, world) in mesh_instances(path, &gltf.document)? {
+        for primitive in mesh.primitives() {
+            if primitive.mode() != gltf::mesh::Mode::Triangles {
+                continue;
+            }
+            let mut soup = (
+                std::mem::take(&mut out.positions),
+                std::mem::take(&mut out.triangles),
+            );
+            let base = soup.0.len();
+            append_primitive(path, &primitive, &buffers, world, &mut soup)?;
+            (out.positions, out.triangles) = soup;
+            let count = out.positions.len() - base;
+            let reader = primitive.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
+            let uvs: Vec<[f32; 2]> = match primitive.get(&gltf::Semantic::TexCoords(0)) {
+                Some(a) if a.count() == count && a.view().is_some() => reader
+                    .read_tex_coords(0)
+                    .map(|t| t.into_f32().collect())
+                    .unwrap_or_default(),
+                _ => Vec::new(),
+            };
+            if uvs.len() == count {
+                out.uvs.extend(uvs);
+            } else {
+                out.uvs.extend(std::iter::repeat_n([0.0, 0.0], count));
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// The `gltf` crate computes `length − 12` unchecked; refuse such headers first.
 fn check_glb_header(path: &Path, bytes: &[u8]) -> Result<(), MeshError> {
     if bytes.len() >= 12 && bytes.starts_with(b"glTF") {

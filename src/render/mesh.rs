@@ -71,6 +71,32 @@ impl MeshData {
         Self { vertices, indices }
     }
 
+    /// From a textured glTF soup (`geom::load::read_gltf_textured`), scaled by `scale` and
+    /// placed by `offset` (the scene part's pose): flat per-face normals (these are drawing
+    /// meshes, often low-poly props), the file's texture coordinates.
+    pub fn from_textured(
+        soup: &crate::geom::load::TexturedSoup,
+        scale: f64,
+        offset: &crate::math::Pose,
+    ) -> Self {
+        let mut vertices = Vec::with_capacity(soup.triangles.len() * 3);
+        for t in &soup.triangles {
+            let p = t.map(|i| offset.transform_point(soup.positions[i as usize] * scale));
+            let n = (p[1] - p[0])
+                .cross(p[2] - p[0])
+                .normalize_or(glam::DVec3::Y);
+            for (k, &i) in t.iter().enumerate() {
+                vertices.push(Vertex {
+                    position: p[k].as_vec3().to_array(),
+                    normal: n.as_vec3().to_array(),
+                    uv: soup.uvs.get(i as usize).copied().unwrap_or_default(),
+                });
+            }
+        }
+        let indices = (0..vertices.len() as u32).collect();
+        Self { vertices, indices }
+    }
+
     pub fn vertex_bytes(&self) -> Vec<u8> {
         let mut out = Vec::with_capacity(self.vertices.len() * VERTEX_BYTES as usize);
         for v in &self.vertices {

@@ -267,7 +267,7 @@ impl App {
         let mut renderer = Renderer::new(&ctx, RendererOptions::default())?;
         let world = crate::sim::World::new(&self.session.scene)?;
         let mut binding = scene_binding(&mut renderer, &world, Some(self.session.rig.clone()))?;
-        apply_gltf_materials(&mut binding, &self.session.scene);
+        apply_gltf_materials(&mut renderer, &mut binding, &self.session.scene);
         let egui_renderer = egui_ash_renderer::Renderer::with_default_allocator(
             ctx.instance(),
             ctx.physical_device(),
