@@ -49,12 +49,12 @@ fn write_textured_cube(path: &std::path::Path) {
     bin.extend(uv.iter().flat_map(|x| x.to_le_bytes()));
     let idx_off = bin.len();
     bin.extend(idx.iter().flat_map(|x| x.to_le_bytes()));
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let img_off = bin.len();
     bin.extend(&png_bytes);
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let nv = pos.len() / 3;
@@ -75,7 +75,7 @@ fn write_textured_cube(path: &std::path::Path) {
         ni = idx.len(),
     );
     let mut json = json.into_bytes();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let total = 12 + 8 + json.len() + 8 + bin.len();
