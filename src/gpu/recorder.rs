@@ -101,27 +101,11 @@ impl<'a> Recorder<'a> {
         // SAFETY: cmd is recording; the views are alive (owned by the caller's images) and
         // in the layouts named (the caller's barriers put them there).
         unsafe { self.device.cmd_begin_rendering(self.cmd, &info) };
-        let viewport = [vk::Viewport {
-            x: 0.0,
-            y: 0.0,
-            width: extent.width as f32,
-            height: extent.height as f32,
-            min_depth: 0.0,
-            max_depth: 1.0,
-        }];
-        let scissor = [vk::Rect2D {
-            offset: vk::Offset2D::default(),
-            extent,
-        }];
-        // SAFETY: cmd is recording; every pipeline declares viewport and scissor dynamic.
-        unsafe {
-            self.device.cmd_set_viewport(self.cmd, 0, &viewport);
-            self.device.cmd_set_scissor(self.cmd, 0, &scissor);
-        }
+        self.viewport_and_scissor(extent);
     }
 
-    /// Begins dynamic rendering into one single-sampled colour view (no depth), cleared:
-    /// full-screen composites.
+    /// Begins dynamic rendering into one single-sampled colour view (no depth; the old
+    /// contents are discarded): full-screen composites.
     pub fn begin_rendering_colour(&mut self, extent: vk::Extent2D, view: vk::ImageView) {
         let colour = [vk::RenderingAttachmentInfo::default()
             .image_view(view)
@@ -138,6 +122,11 @@ impl<'a> Recorder<'a> {
         // SAFETY: cmd is recording; the view is alive and in COLOR_ATTACHMENT_OPTIMAL (the
         // caller's barrier).
         unsafe { self.device.cmd_begin_rendering(self.cmd, &info) };
+        self.viewport_and_scissor(extent);
+    }
+
+    /// Viewport and scissor over `extent` (every pipeline declares them dynamic).
+    fn viewport_and_scissor(&mut self, extent: vk::Extent2D) {
         let viewport = [vk::Viewport {
             x: 0.0,
             y: 0.0,
@@ -150,7 +139,8 @@ impl<'a> Recorder<'a> {
             offset: vk::Offset2D::default(),
             extent,
         }];
-        // SAFETY: as in begin_rendering.
+        // SAFETY: cmd is recording inside a rendering scope; every pipeline declares viewport
+        // and scissor dynamic.
         unsafe {
             self.device.cmd_set_viewport(self.cmd, 0, &viewport);
             self.device.cmd_set_scissor(self.cmd, 0, &scissor);
