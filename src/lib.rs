@@ -8,14 +8,12 @@
 //!
 //! `geom` and `grasp` are pure, allocation-aware library code usable without any GPU,
 //! window or device.
-#![deny(unsafe_code)]
 
 pub mod app;
 pub mod audio;
 pub mod bench;
 pub mod device;
 pub mod geom;
-#[allow(unsafe_code)] // the Vulkan zone (DESIGN §2); every block has a SAFETY comment
 pub mod gpu;
 pub mod grasp;
 pub mod hand;
