@@ -9,7 +9,10 @@ GRASPXR_BUILD_PACKAGES=(gcc pkg-config libasound2-dev)
 # Tests and runtime: the Vulkan loader, lavapipe (Mesa's CPU Vulkan driver) and the Khronos
 # validation layer, for the renderer and its tests (render/, gpu/).
 # The desktop-window test runs the real window in Xvfb and injects input with xdotool.
-GRASPXR_TEST_PACKAGES=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers xvfb xdotool)
+# The headset mode's tests run the app's OpenXR path through the Khronos loader and its core
+# validation layer against the project's own headless runtime (xr-runtime/).
+GRASPXR_TEST_PACKAGES=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers xvfb xdotool
+    libopenxr-loader1 openxr-layer-corevalidation)
 
 graspxr_missing_packages() {
     local missing=()
