@@ -113,6 +113,11 @@ fn build_trial(scene: &Scene, hand: Morphology, opts: &DemoOptions) -> Result<Tr
 pub fn pipeline_for(world: &World, shape: HandShape, adaptation: bool) -> Pipeline {
     let mut config = PipelineConfig::new(shape);
     config.adaptation = adaptation;
+    pipeline_with(world, config)
+}
+
+/// [`pipeline_for`] with a whole configuration (the headset's colocated scale of 1).
+pub fn pipeline_with(world: &World, config: PipelineConfig) -> Pipeline {
     let mut pipeline = Pipeline::new(config);
     for (i, o) in world.objects().iter().enumerate() {
         pipeline.add_object_with_friction(

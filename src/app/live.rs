@@ -202,6 +202,38 @@ impl LiveSession {
                 (tick, Some((MouseMapper::new(start), sender)))
             }
         };
+        Self::from_tick(opts, scene, hand, shape, tick, mouse)
+    }
+
+    /// A session whose fingertips come from `device`, placed in the world already and
+    /// colocated with what is displayed: the grasper's workspace scale is 1 (eq 4), so the
+    /// drawn hand sits on the tracked fingers (the headset's `xr-hands`/`xr-controllers`).
+    pub fn start_colocated(
+        opts: &LiveOptions,
+        device: Box<dyn HapticDevice>,
+        label: &'static str,
+    ) -> Result<Self, DemoError> {
+        let scene = Scene::load(&opts.scene)?;
+        let hand = opts.hand.unwrap_or_else(|| scene.default_hand());
+        let shape = scene.task.shape_for(hand);
+        let world = World::new(&scene)?;
+        let mut config = crate::grasp::pipeline::PipelineConfig::new(shape);
+        config.grasper.scale = 1.0;
+        let pipeline = demo::pipeline_with(&world, config);
+        let tick = Tick::new(pipeline, world, device, TickConfig::default())?;
+        let mut session = Self::from_tick(opts, scene, hand, shape, tick, None)?;
+        session.model.status.device = label;
+        Ok(session)
+    }
+
+    fn from_tick(
+        opts: &LiveOptions,
+        scene: Scene,
+        hand: Morphology,
+        shape: crate::grasp::HandShape,
+        tick: Tick<World>,
+        mouse: Option<(MouseMapper, MouseSender)>,
+    ) -> Result<Self, DemoError> {
         let header = demo::take_header(&scene, hand, &tick.physics, opts.rate_hz);
         let latest = *tick.record();
         let sets = tick

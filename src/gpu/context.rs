@@ -61,6 +61,73 @@ impl ContextOptions {
     }
 }
 
+/// Who makes the instance and the device. Vulkan itself by default; with a headset the
+/// OpenXR runtime must (XR_KHR_vulkan_enable2: it adds what its compositor needs and picks
+/// the GPU the headset is wired to), so `xr/` implements this over the runtime's calls and
+/// the rest of the context (checks, allocator, validation counting) stays one code path.
+pub trait VulkanCreator {
+    /// Creates the instance described by `info` (already carrying layers and extensions).
+    fn create_instance(
+        &self,
+        entry: &ash::Entry,
+        info: &vk::InstanceCreateInfo<'_>,
+    ) -> Result<vk::Instance, GpuError>;
+    /// The physical device to use, or `None` to let the context pick the best one.
+    fn physical_device(
+        &self,
+        instance: &ash::Instance,
+    ) -> Result<Option<vk::PhysicalDevice>, GpuError>;
+    /// Creates the logical device described by `info` on `physical`.
+    fn create_device(
+        &self,
+        instance: &ash::Instance,
+        physical: vk::PhysicalDevice,
+        info: &vk::DeviceCreateInfo<'_>,
+    ) -> Result<vk::Device, GpuError>;
+}
+
+/// Plain Vulkan: the loader makes both.
+struct DirectCreator;
+
+impl VulkanCreator for DirectCreator {
+    fn create_instance(
+        &self,
+        entry: &ash::Entry,
+        info: &vk::InstanceCreateInfo<'_>,
+    ) -> Result<vk::Instance, GpuError> {
+        // SAFETY: every pointer in `info` refers to the caller's locals alive across the call.
+        match unsafe { entry.create_instance(info, None) } {
+            Ok(i) => Ok(i.handle()),
+            Err(vk::Result::ERROR_INCOMPATIBLE_DRIVER) => Err(GpuError::NoDevice(
+                "no Vulkan driver (ICD) is installed".into(),
+            )),
+            Err(result) => Err(GpuError::Vk {
+                call: "vkCreateInstance",
+                result,
+            }),
+        }
+    }
+
+    fn physical_device(
+        &self,
+        _instance: &ash::Instance,
+    ) -> Result<Option<vk::PhysicalDevice>, GpuError> {
+        Ok(None)
+    }
+
+    fn create_device(
+        &self,
+        instance: &ash::Instance,
+        physical: vk::PhysicalDevice,
+        info: &vk::DeviceCreateInfo<'_>,
+    ) -> Result<vk::Device, GpuError> {
+        // SAFETY: physical comes from this instance; the features were checked supported.
+        unsafe { instance.create_device(physical, info, None) }
+            .map(|d| d.handle())
+            .call("vkCreateDevice")
+    }
+}
+
 /// What the device is, for reports.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct DeviceInfo {
@@ -105,6 +172,17 @@ impl GpuContext {
     /// Creates instance, device and queue. Missing loader or device is a
     /// [`GpuError::NoLoader`] / [`GpuError::NoDevice`] naming the packages to install.
     pub fn new(options: &ContextOptions) -> Result<Self, GpuError> {
+        Self::with_creator(options, &[], &[], &DirectCreator)
+    }
+
+    /// Like [`Self::new`], but the instance and device are made by `creator` (an OpenXR
+    /// runtime), with these extra instance and device extensions enabled.
+    pub fn with_creator(
+        options: &ContextOptions,
+        extra_instance_extensions: &[&CStr],
+        extra_device_extensions: &[&CStr],
+        creator: &dyn VulkanCreator,
+    ) -> Result<Self, GpuError> {
         // SAFETY: loading the system Vulkan loader runs its initialisers; it is the
         // documented way to use ash's `loaded` feature.
         let entry = unsafe { ash::Entry::load() }.map_err(|e| GpuError::NoLoader(e.to_string()))?;
@@ -163,6 +241,18 @@ impl GpuContext {
             })?;
             ext_names.extend_from_slice(needed);
         }
+        for e in extra_instance_extensions {
+            if !extensions
+                .iter()
+                .any(|have| have.extension_name_as_c_str() == Ok(*e))
+            {
+                return Err(GpuError::NoDevice(format!(
+                    "the Vulkan instance lacks {}",
+                    e.to_string_lossy()
+                )));
+            }
+            ext_names.push(e.as_ptr());
+        }
         let counters = Box::into_raw(Box::new(Counters::default()));
         let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
             .message_severity(
@@ -185,21 +275,13 @@ impl GpuContext {
             // Also reports problems of vkCreateInstance/vkDestroyInstance themselves.
             create = create.push_next(&mut messenger_info);
         }
-        // SAFETY: every pointer in `create` refers to locals alive across the call.
-        let instance = match unsafe { entry.create_instance(&create, None) } {
-            Ok(i) => i,
+        let instance = match creator.create_instance(&entry, &create) {
+            // SAFETY: the handle was just created from this entry's vkCreateInstance.
+            Ok(raw) => unsafe { ash::Instance::load(entry.static_fn(), raw) },
             Err(e) => {
                 // SAFETY: counters came from Box::into_raw above and no messenger uses it.
                 drop(unsafe { Box::from_raw(counters) });
-                return Err(match e {
-                    vk::Result::ERROR_INCOMPATIBLE_DRIVER => {
-                        GpuError::NoDevice("no Vulkan driver (ICD) is installed".into())
-                    }
-                    e => GpuError::Vk {
-                        call: "vkCreateInstance",
-                        result: e,
-                    },
-                });
+                return Err(e);
             }
         };
         let debug = if has_debug_utils {
@@ -245,7 +327,7 @@ impl GpuContext {
             armed: true,
         };
 
-        let (physical, queue_family, props) = pick_device(&instance)?;
+        let (physical, queue_family, props) = pick_device(&instance, creator.physical_device(&instance)?)?;
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
@@ -254,19 +336,20 @@ impl GpuContext {
         let mut f13 = vk::PhysicalDeviceVulkan13Features::default()
             .dynamic_rendering(true)
             .synchronization2(true);
-        let device_exts: Vec<*const c_char> = if options.window_display.is_some() {
+        let mut device_exts: Vec<*const c_char> = if options.window_display.is_some() {
             vec![ash::khr::swapchain::NAME.as_ptr()]
         } else {
             Vec::new()
         };
+        device_exts.extend(extra_device_extensions.iter().map(|e| e.as_ptr()));
         let device_info = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_info)
             .enabled_extension_names(&device_exts)
             .push_next(&mut f11)
             .push_next(&mut f13);
-        // SAFETY: physical comes from this instance; the features were checked supported.
-        let device = unsafe { instance.create_device(physical, &device_info, None) }
-            .call("vkCreateDevice")?;
+        let raw_device = creator.create_device(&instance, physical, &device_info)?;
+        // SAFETY: the handle was just created on this instance.
+        let device = unsafe { ash::Device::load(instance.fp_v1_0(), raw_device) };
         // SAFETY: the family/index pair was requested in device_info.
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
 
@@ -384,12 +467,17 @@ impl GpuContext {
 }
 
 /// Picks the best device with Vulkan 1.3, the three features and a graphics queue.
+/// When `only` is given (the headset's GPU) that device must qualify; nothing else is tried.
 fn pick_device(
     instance: &ash::Instance,
+    only: Option<vk::PhysicalDevice>,
 ) -> Result<(vk::PhysicalDevice, u32, vk::PhysicalDeviceProperties), GpuError> {
-    // SAFETY: instance is valid.
-    let devices =
-        unsafe { instance.enumerate_physical_devices() }.call("vkEnumeratePhysicalDevices")?;
+    let devices = match only {
+        Some(pd) => vec![pd],
+        // SAFETY: instance is valid.
+        None => unsafe { instance.enumerate_physical_devices() }
+            .call("vkEnumeratePhysicalDevices")?,
+    };
     if devices.is_empty() {
         return Err(GpuError::NoDevice("no Vulkan device found".into()));
     }

@@ -13,6 +13,7 @@ pub mod buffer;
 pub mod commands;
 pub mod context;
 pub mod descriptors;
+pub mod external;
 pub mod image;
 pub mod memory;
 pub mod offscreen;
@@ -25,7 +26,7 @@ pub mod validation;
 
 pub use ash::vk;
 pub use buffer::Buffer;
-pub use context::{ContextOptions, GpuContext};
+pub use context::{ContextOptions, GpuContext, VulkanCreator};
 pub use image::{Image, ImageDesc, Texture};
 pub use offscreen::OffscreenTarget;
 pub use pipeline::{Pipeline, PipelineDesc, VertexLayout};

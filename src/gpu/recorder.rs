@@ -21,6 +21,10 @@ pub struct DepthAttachment {
     pub view: vk::ImageView,
     /// Keep the depth after the pass (shadow maps) or discard it (main pass).
     pub store: bool,
+    /// Resolve the multisampled depth into this single-sampled view (sample 0: depth is
+    /// not averaged), in DEPTH_STENCIL_ATTACHMENT_OPTIMAL: an OpenXR depth swapchain image,
+    /// which the compositor uses to reproject.
+    pub resolve: Option<vk::ImageView>,
 }
 
 pub struct Recorder<'a> {
@@ -74,7 +78,7 @@ impl<'a> Recorder<'a> {
                 a
             })
             .collect();
-        let depth_info = vk::RenderingAttachmentInfo::default()
+        let mut depth_info = vk::RenderingAttachmentInfo::default()
             .image_view(depth.view)
             .image_layout(vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL)
             .load_op(vk::AttachmentLoadOp::CLEAR)
@@ -89,6 +93,12 @@ impl<'a> Recorder<'a> {
                     stencil: 0,
                 },
             });
+        if let Some(r) = depth.resolve {
+            depth_info = depth_info
+                .resolve_mode(vk::ResolveModeFlags::SAMPLE_ZERO)
+                .resolve_image_view(r)
+                .resolve_image_layout(vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL);
+        }
         let info = vk::RenderingInfo::default()
             .render_area(vk::Rect2D {
                 offset: vk::Offset2D::default(),
@@ -121,6 +131,34 @@ impl<'a> Recorder<'a> {
             .color_attachments(&colour);
         // SAFETY: cmd is recording; the view is alive and in COLOR_ATTACHMENT_OPTIMAL (the
         // caller's barrier).
+        unsafe { self.device.cmd_begin_rendering(self.cmd, &info) };
+        self.viewport_and_scissor(extent);
+    }
+
+    /// Begins dynamic rendering into one single-sampled colour view cleared to `clear` (no
+    /// depth): a UI layer drawn from scratch each frame (the XR panel quad).
+    pub fn begin_rendering_cleared(
+        &mut self,
+        extent: vk::Extent2D,
+        view: vk::ImageView,
+        clear: [f32; 4],
+    ) {
+        let colour = [vk::RenderingAttachmentInfo::default()
+            .image_view(view)
+            .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
+            .load_op(vk::AttachmentLoadOp::CLEAR)
+            .store_op(vk::AttachmentStoreOp::STORE)
+            .clear_value(vk::ClearValue {
+                color: vk::ClearColorValue { float32: clear },
+            })];
+        let info = vk::RenderingInfo::default()
+            .render_area(vk::Rect2D {
+                offset: vk::Offset2D::default(),
+                extent,
+            })
+            .layer_count(1)
+            .color_attachments(&colour);
+        // SAFETY: cmd is recording; the view is alive and in COLOR_ATTACHMENT_OPTIMAL.
         unsafe { self.device.cmd_begin_rendering(self.cmd, &info) };
         self.viewport_and_scissor(extent);
     }

@@ -121,6 +121,12 @@ pub struct Renderer {
 }
 
 const DEPTH_FORMAT: vk::Format = vk::Format::D32_SFLOAT;
+
+impl Renderer {
+    /// The scene's depth format; a depth target handed to [`Self::record_with_depth`] must
+    /// have it (the resolve does not convert).
+    pub const DEPTH_FORMAT: vk::Format = DEPTH_FORMAT;
+}
 const MAX_TEXTURES: u32 = 64;
 
 impl Renderer {
@@ -415,6 +421,34 @@ impl Renderer {
         frame: &FrameDesc,
         target: &RenderTarget,
     ) -> Result<(), RenderError> {
+        self.record_with_depth(cmd, frame, target, None)
+    }
+
+    /// [`Self::record`], also resolving the scene's depth into `depth` (same extent and
+    /// layers, format [`Self::DEPTH_FORMAT`], handed over and left in
+    /// DEPTH_STENCIL_ATTACHMENT_OPTIMAL): the depth an OpenXR compositor reprojects with.
+    pub fn record_with_depth(
+        &mut self,
+        cmd: vk::CommandBuffer,
+        frame: &FrameDesc,
+        target: &RenderTarget,
+        depth: Option<&RenderTarget>,
+    ) -> Result<(), RenderError> {
+        if let Some(d) = depth
+            && (d.format != DEPTH_FORMAT || d.extent != target.extent || d.layers != target.layers)
+        {
+            return Err(RenderError::Invalid(format!(
+                "depth target {:?} {}x{}x{} does not match {:?} {}x{}x{}",
+                d.format,
+                d.extent.width,
+                d.extent.height,
+                d.layers,
+                DEPTH_FORMAT,
+                target.extent.width,
+                target.extent.height,
+                target.layers
+            )));
+        }
         self.ensure_main(target)?;
         let main = self.main.as_ref().expect("ensured");
         let ctx = &self.ctx;
@@ -466,6 +500,22 @@ impl Renderer {
             (L::UNDEFINED, src_stage, src_access),
             (L::COLOR_ATTACHMENT_OPTIMAL, out, rw),
         );
+        if let Some(d) = depth {
+            // Overwritten by the resolve: the old contents are discarded.
+            rec.transition(
+                d.image,
+                vk::ImageAspectFlags::DEPTH,
+                d.layers,
+                (L::UNDEFINED, S::ALL_COMMANDS, A::MEMORY_READ | A::MEMORY_WRITE),
+                // Resolves run in COLOR_ATTACHMENT_OUTPUT with colour-attachment access, depth
+                // ones too (Vulkan spec, "Render pass load/store/resolve").
+                (
+                    L::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+                    out | tests,
+                    A::COLOR_ATTACHMENT_WRITE | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+                ),
+            );
+        }
         rec.begin_rendering(
             target.extent,
             main.format.view_mask,
@@ -477,6 +527,7 @@ impl Renderer {
             DepthAttachment {
                 view: main.depth.view(),
                 store: false,
+                resolve: depth.map(|d| d.view),
             },
         );
         main.scene.record(&mut rec, &dc, frame);

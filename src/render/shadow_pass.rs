@@ -99,6 +99,7 @@ impl ShadowPass {
             DepthAttachment {
                 view: self.map.view(),
                 store: true,
+                resolve: None,
             },
         );
         if frame.shadows {

@@ -72,7 +72,9 @@ fn shaping(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
             if model.shape != before {
                 actions.push(UiAction::SetShape(model.shape));
             }
-            if ui.button("Reset to θ_d").clicked() {
+            let reset = ui.button("Reset to θ_d");
+            remember(model, "Reset to θ_d", &reset);
+            if reset.clicked() {
                 model.shape = model.hand.default_shape();
                 actions.push(UiAction::ResetShape);
             }
@@ -83,10 +85,9 @@ fn adaptation(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
     CollapsingHeader::new("Adaptation (GPR)")
         .default_open(true)
         .show(ui, |ui| {
-            if ui
-                .checkbox(&mut model.adaptation, "Adapt shape from samples")
-                .changed()
-            {
+            let adapt = ui.checkbox(&mut model.adaptation, "Adapt shape from samples");
+            remember(model, "Adapt shape from samples", &adapt);
+            if adapt.changed() {
                 actions.push(UiAction::SetAdaptation(model.adaptation));
             }
             let before = model.hyper;
@@ -138,7 +139,9 @@ fn samples(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
                 });
             let object = model.selected_object;
             ui.horizontal(|ui| {
-                if ui.button("Add sample").clicked() {
+                let add = ui.button("Add sample");
+                remember(model, "Add sample", &add);
+                if add.clicked() {
                     actions.push(UiAction::AddSample { object });
                 }
                 if ui.button("Save").clicked() {
@@ -171,7 +174,9 @@ fn takes(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
             } else {
                 "Record"
             };
-            if ui.button(label).clicked() {
+            let record = ui.button(label);
+            remember(model, label, &record);
+            if record.clicked() {
                 actions.push(if model.recording {
                     UiAction::StopRecording
                 } else {
@@ -214,7 +219,9 @@ fn view(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
     CollapsingHeader::new("View and haptics")
         .default_open(false)
         .show(ui, |ui| {
-            if ui.checkbox(&mut model.haptics, "Haptics on").changed() {
+            let haptics = ui.checkbox(&mut model.haptics, "Haptics on");
+            remember(model, "Haptics on", &haptics);
+            if haptics.changed() {
                 actions.push(UiAction::SetHaptics(model.haptics));
             }
             let before = model.overlays;
@@ -256,4 +263,12 @@ fn status(ui: &mut Ui, model: &UiModel) {
         s.tick_p99_us,
         s.contacts
     ));
+}
+
+/// Keeps where a labelled control was drawn (see [`UiModel::widget_rects`]).
+fn remember(model: &mut UiModel, label: &str, response: &egui::Response) {
+    let r = response.rect;
+    model
+        .widget_rects
+        .push((label.to_string(), [r.min.x, r.min.y, r.max.x, r.max.y]));
 }
