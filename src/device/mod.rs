@@ -8,9 +8,13 @@
 //! device: a backend must zero its output when dropped and must never act on a force older
 //! than its own watchdog, so a stalled loop cannot leave a finger pushed.
 
+pub mod calibrated;
+pub mod follower;
 pub mod mouse;
 pub mod replay;
 pub mod sim;
+pub mod waypoints;
+pub mod xr;
 
 use crate::grasp::grasper::FingertipInput;
 use glam::DVec3;
