@@ -1,6 +1,7 @@
 //! Composition root: builds scenes, hands, devices, loops and recorders into the commands
 //! (`demo`, `export`, `bench --loop`).
 
+pub mod calibrate;
 pub mod demo;
 pub mod desktop;
 pub mod live;
