@@ -32,9 +32,32 @@ enum Command {
     Replay(ReplayArgs),
     /// Render a take to numbered PNG frames (Vulkan; lavapipe works).
     Render(RenderArgs),
+    /// Colocate a haptic device with the tracked space: record ≥ 4 point pairs (device tip and
+    /// tracked controller at the same spots), fit the rigid transform, save it for `run`.
+    Calibrate(CalibrateArgs),
     /// Live manipulation: the scene on the real-time loop in a desktop window (mouse or
     /// scripted device) with the shaping panel.
     Run(RunArgs),
+}
+
+#[derive(Args)]
+struct CalibrateArgs {
+    /// Solve offline from point pairs in CSV (header
+    /// `device_x,device_y,device_z,tracked_x,tracked_y,tracked_z`, metres).
+    #[arg(long, value_name = "FILE")]
+    pairs: Option<PathBuf>,
+    /// Where to save the calibration (default: $XDG_CONFIG_HOME/graspxr/calibration.json).
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Point pairs to record live (at least 4).
+    #[arg(long, default_value_t = 5)]
+    points: usize,
+    /// Haptic device to calibrate: `scripted` (plays --device-script).
+    #[arg(long, default_value = "scripted")]
+    device: String,
+    /// `[[point]] position = [x, y, z]` TOML the scripted device visits (device frame, m).
+    #[arg(long, value_name = "FILE")]
+    device_script: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -77,6 +100,13 @@ struct RunArgs {
     /// Write a JSON report at exit (frames, validation counts, final hand state).
     #[arg(long, value_name = "JSON")]
     report: Option<PathBuf>,
+    /// `graspxr calibrate` output to apply to the haptic device (default: the default file,
+    /// when it exists; the mouse needs none).
+    #[arg(long, value_name = "FILE", conflicts_with = "no_calibration")]
+    calibration: Option<PathBuf>,
+    /// Use the device frame as the world frame, even when a calibration file exists.
+    #[arg(long)]
+    no_calibration: bool,
 }
 
 #[derive(Args)]
@@ -255,6 +285,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Retarget(args) => retarget(args),
         Command::Replay(args) => replay(args),
         Command::Render(args) => render(args),
+        Command::Calibrate(args) => calibrate(args),
         Command::Run(args) => run_live(args),
     }
 }
@@ -270,6 +301,13 @@ fn run_live(args: RunArgs) -> Result<()> {
         "mouse" => LiveDevice::Mouse,
         "scripted" => LiveDevice::Scripted,
         other => anyhow::bail!("--device {other}: use `mouse` or `scripted`"),
+    };
+    let calibration = match (&args.calibration, args.no_calibration, device) {
+        (Some(path), _, _) => Some(path.clone()),
+        (None, false, LiveDevice::Scripted) => graspxr::app::calibrate::default_path()
+            .filter(|p| p.is_file())
+            .inspect(|p| eprintln!("graspxr run: applying the calibration {} (--no-calibration to skip)", p.display())),
+        _ => None,
     };
     let display = match args.display.as_str() {
         "mono" => graspxr::ui::DisplayMode::Mono,
@@ -292,6 +330,7 @@ fn run_live(args: RunArgs) -> Result<()> {
             rate_hz: args.rate,
             takes_dir: args.takes,
             realtime_priority: true,
+            calibration,
         },
         display,
         fullscreen: args.fullscreen,
@@ -311,6 +350,36 @@ fn run_live(args: RunArgs) -> Result<()> {
         "{} frames in {:.1} s on {}{v}",
         r.frames, r.seconds, r.device
     );
+    Ok(())
+}
+
+fn calibrate(args: CalibrateArgs) -> Result<()> {
+    use graspxr::app::calibrate;
+    let out = match args.out {
+        Some(o) => o,
+        None => calibrate::default_path().ok_or_else(|| {
+            anyhow::anyhow!("no $XDG_CONFIG_HOME or $HOME to put the calibration in; pass --out FILE")
+        })?,
+    };
+    if args.points < calibrate::MIN_PAIRS {
+        anyhow::bail!(
+            "--points {}: a calibration needs at least {} points",
+            args.points,
+            calibrate::MIN_PAIRS
+        );
+    }
+    let Some(pairs) = args.pairs else {
+        anyhow::bail!(
+            "live calibration needs an OpenXR runtime for the tracked controller, which this build \
+             does not drive yet; record the pairs and pass --pairs FILE.csv"
+        );
+    };
+    let cal = calibrate::solve(&calibrate::read_pairs_csv(&pairs)?, &args.device)?;
+    cal.save(&out)?;
+    println!("{}", cal.report_line(&out));
+    if let Some(w) = cal.warning() {
+        eprintln!("{w}");
+    }
     Ok(())
 }
 

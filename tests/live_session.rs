@@ -22,6 +22,7 @@ fn options(tag: &str) -> LiveOptions {
         rate_hz: 1000.0,
         takes_dir: dir,
         realtime_priority: false,
+        calibration: None,
     }
 }
 

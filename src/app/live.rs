@@ -16,7 +16,11 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use super::demo::{self, DemoError, DemoOptions};
+use super::calibrate::{Calibration, default_stage_to_world};
 use crate::device::HapticDevice;
+use crate::device::calibrated::Calibrated;
+use crate::device::sim::{OperatorParams, Script, ScriptedOperator, Step};
+use crate::math::Pose;
 use crate::device::mouse::{MouseDevice, MouseGeometry, MouseIntent, MouseMapper, MouseSender};
 use crate::grasp::adapt::{FitJob, Gpr, SampleSet, spawn_fit, take_sample};
 use crate::grasp::shape::Morphology;
@@ -49,6 +53,11 @@ pub struct LiveOptions {
     pub takes_dir: PathBuf,
     /// Ask for real-time scheduling (falls back cleanly).
     pub realtime_priority: bool,
+    /// A `graspxr calibrate` file: haptic-arm devices (today the scripted operator) are read
+    /// through [`Calibrated`] with device → world = [`default_stage_to_world`] ∘ device →
+    /// stage, so the rendered hand sits on the animator's fingers. `None`: device frame =
+    /// world frame, as before. The mouse ignores it (it has no physical frame).
+    pub calibration: Option<PathBuf>,
 }
 
 /// Commands to the relay thread.
@@ -163,6 +172,87 @@ pub struct LiveSession {
     pub last_error: Option<String>,
 }
 
+/// The scripted operator as a calibrated haptic arm: the operator is a person at the scene
+/// (its task script is planned in world coordinates from the objects), the device measures
+/// their fingertips in its own frame, and [`Calibrated`] maps them back. So the script is
+/// expressed in the device frame here — centre c ↦ R⁻¹(c − s·t) for the grasper's scale s
+/// (the operator moves 1/s of the grasper, eq 4), directions ↦ R⁻¹·d — and with a correct
+/// calibration the session plays out as without one, the forces reaching the operator rotated
+/// into its frame exactly as they would reach a real arm.
+fn calibrated_operator(
+    scene: &Scene,
+    hand: Morphology,
+    device_to_world: Pose,
+) -> Result<Tick<World>, DemoError> {
+    let world = World::new(scene)?;
+    let shape = scene.task.shape_for(hand);
+    let pipeline = demo::pipeline_for(&world, shape, false);
+    let scale = pipeline.config().grasper.scale;
+    let plan = super::script::plan(scene, &world, &shape)?;
+    let to_dev = |c: glam::DVec3| {
+        device_to_world.inverse_transform_vector(c - scale * device_to_world.translation)
+    };
+    let dir = |d: glam::DVec3| device_to_world.inverse_transform_vector(d);
+    let mut script = Script::default();
+    for (label, step) in &plan.script.steps {
+        let step = match *step {
+            Step::MoveTo {
+                centre,
+                aperture,
+                duration,
+            } => Step::MoveTo {
+                centre: to_dev(centre),
+                aperture,
+                duration,
+            },
+            Step::Press {
+                direction,
+                force_n,
+                speed,
+                timeout,
+            } => Step::Press {
+                direction: dir(direction),
+                force_n,
+                speed,
+                timeout,
+            },
+            Step::Slide {
+                delta,
+                normal,
+                force_n,
+                duration,
+            } => Step::Slide {
+                delta: dir(delta),
+                normal: dir(normal),
+                force_n,
+                duration,
+            },
+            other => other,
+        };
+        script.push(label, step);
+    }
+    let defaults = OperatorParams::default();
+    let params = OperatorParams {
+        scale,
+        grasp_axis: dir(plan.grasp_axis),
+        pointing: dir(defaults.pointing),
+        ..defaults
+    };
+    let mut operator = ScriptedOperator::new(
+        params,
+        script,
+        to_dev(plan.start_centre),
+        plan.start_aperture,
+    );
+    operator.set_feedback(true);
+    Ok(Tick::new(
+        pipeline,
+        world,
+        Box::new(Calibrated::new(operator, device_to_world)),
+        TickConfig::default(),
+    )?)
+}
+
 impl LiveSession {
     pub fn start(opts: &LiveOptions) -> Result<Self, DemoError> {
         let scene = Scene::load(&opts.scene)?;
@@ -182,7 +272,17 @@ impl LiveSession {
         };
         let shape = scene.task.shape_for(hand);
         let (tick, mouse) = match opts.device {
-            LiveDevice::Scripted => (demo::build_trial_for_bench(&scene, hand, &demo_opts)?, None),
+            LiveDevice::Scripted => match &opts.calibration {
+                None => (demo::build_trial_for_bench(&scene, hand, &demo_opts)?, None),
+                Some(path) => {
+                    let cal = Calibration::load(path).map_err(|e| DemoError::Io {
+                        path: "--calibration".into(),
+                        why: e.to_string(),
+                    })?;
+                    let to_world = cal.device_to_world(&default_stage_to_world());
+                    (calibrated_operator(&scene, hand, to_world)?, None)
+                }
+            },
             LiveDevice::Mouse => {
                 let world = World::new(&scene)?;
                 let pipeline = demo::pipeline_for(&world, shape, false);
