@@ -306,7 +306,12 @@ fn run_live(args: RunArgs) -> Result<()> {
         (Some(path), _, _) => Some(path.clone()),
         (None, false, LiveDevice::Scripted) => graspxr::app::calibrate::default_path()
             .filter(|p| p.is_file())
-            .inspect(|p| eprintln!("graspxr run: applying the calibration {} (--no-calibration to skip)", p.display())),
+            .inspect(|p| {
+                eprintln!(
+                    "graspxr run: applying the calibration {} (--no-calibration to skip)",
+                    p.display()
+                )
+            }),
         _ => None,
     };
     let display = match args.display.as_str() {
@@ -358,7 +363,9 @@ fn calibrate(args: CalibrateArgs) -> Result<()> {
     let out = match args.out {
         Some(o) => o,
         None => calibrate::default_path().ok_or_else(|| {
-            anyhow::anyhow!("no $XDG_CONFIG_HOME or $HOME to put the calibration in; pass --out FILE")
+            anyhow::anyhow!(
+                "no $XDG_CONFIG_HOME or $HOME to put the calibration in; pass --out FILE"
+            )
         })?,
     };
     if args.points < calibrate::MIN_PAIRS {

@@ -183,7 +183,12 @@ fn too_few_or_collinear_points_are_refused() {
     ]);
     let cal = calibrate::solve(&plane, "scripted").unwrap();
     assert!(cal.rms_mm < 1e-9 && cal.max_mm < 1e-9);
-    assert!(cal.device_to_stage().rotation.angle_between(truth().rotation) < 1e-7);
+    assert!(
+        cal.device_to_stage()
+            .rotation
+            .angle_between(truth().rotation)
+            < 1e-7
+    );
 }
 
 #[test]
@@ -224,7 +229,10 @@ fn csv_pairs_solve_offline_and_malformed_files_are_one_line_errors() {
     let bad = dir.join("bad.csv");
     std::fs::write(&bad, text.replace("0.1,0,0.1,", "0.1,zero,0.1,")).unwrap();
     let e = calibrate::read_pairs_csv(&bad).unwrap_err().to_string();
-    assert!(e.contains("bad.csv:5:") && e.contains("zero") && !e.contains('\n'), "{e}");
+    assert!(
+        e.contains("bad.csv:5:") && e.contains("zero") && !e.contains('\n'),
+        "{e}"
+    );
 
     let json = dir.join("broken.json");
     std::fs::write(&json, "{\n  \"version\": 1,\n  \"device\": \n}\n").unwrap();
@@ -233,7 +241,10 @@ fn csv_pairs_solve_offline_and_malformed_files_are_one_line_errors() {
 
     let missing = dir.join("nope.json");
     let e = Calibration::load(&missing).unwrap_err().to_string();
-    assert!(e.contains("nope.json") && e.contains("run `graspxr calibrate` first"), "{e}");
+    assert!(
+        e.contains("nope.json") && e.contains("run `graspxr calibrate` first"),
+        "{e}"
+    );
 
     // Non-unit and non-finite rotations are refused.
     let saved = dir.join("cal.json");
@@ -242,10 +253,15 @@ fn csv_pairs_solve_offline_and_malformed_files_are_one_line_errors() {
     skew.device_to_stage.rotation_xyzw = [0.0, 0.0, 0.0, 0.9];
     std::fs::write(&saved, serde_json::to_string(&skew).unwrap()).unwrap();
     let e = Calibration::load(&saved).unwrap_err().to_string();
-    assert!(e.contains("not a unit quaternion") && e.contains("cal.json"), "{e}");
-    let text = serde_json::to_string(&cal)
-        .unwrap()
-        .replacen("\"translation_m\":[", "\"translation_m\":[1e999,", 1);
+    assert!(
+        e.contains("not a unit quaternion") && e.contains("cal.json"),
+        "{e}"
+    );
+    let text = serde_json::to_string(&cal).unwrap().replacen(
+        "\"translation_m\":[",
+        "\"translation_m\":[1e999,",
+        1,
+    );
     std::fs::write(&saved, text).unwrap();
     assert!(Calibration::load(&saved).is_err());
 }

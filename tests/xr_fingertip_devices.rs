@@ -63,7 +63,11 @@ fn stage_to_world_is_applied_exactly() {
     assert!(feed.publish(hand_sample(0.0, a, b)));
     let u = dev.read(1e-3).unwrap();
     // The first tracked sample is taken as is (nothing to follow from yet).
-    assert!((u.thumb - w.transform_point(a)).length() < 1e-12, "{}", u.thumb);
+    assert!(
+        (u.thumb - w.transform_point(a)).length() < 1e-12,
+        "{}",
+        u.thumb
+    );
     assert!((u.index - w.transform_point(b)).length() < 1e-12);
     let dir = u.index_dir.unwrap();
     let want = w.transform_vector(DQuat::from_rotation_x(-0.5) * DVec3::NEG_Z);
@@ -79,9 +83,7 @@ fn controller_trigger_closes_the_aperture_from_10_cm_to_zero() {
     let grip = Pose::new(DQuat::from_rotation_y(0.8), DVec3::new(0.2, 1.0, -0.4));
     let g = stepped();
     let (mut dev, mut feed) = XrFingertipDevice::new(
-        XrSource::Controllers {
-            hand: XrHand::Left,
-        },
+        XrSource::Controllers { hand: XrHand::Left },
         Pose::IDENTITY,
         g,
     );
@@ -96,7 +98,10 @@ fn controller_trigger_closes_the_aperture_from_10_cm_to_zero() {
             t += 0.01;
         }
         let r = (u.thumb - u.index).length();
-        assert!((r - aperture).abs() < 1e-6, "trigger {trigger}: aperture {r}");
+        assert!(
+            (r - aperture).abs() < 1e-6,
+            "trigger {trigger}: aperture {r}"
+        );
         // Centre: grip plus the forward offset along the grip's −Z; axis: the grip's X.
         let forward = grip.rotation * DVec3::NEG_Z;
         let centre = grip.translation + forward * g.grip_forward_m;
@@ -167,7 +172,13 @@ fn tracking_loss_holds_the_pose_with_forces_off_until_tracked_again() {
     let push = [DVec3::new(2.0, 0.0, 0.0), DVec3::ZERO];
     dev.write_forces(push).unwrap();
     assert!(dev.feedback_on());
-    assert_eq!(feed.vibration()[1], XrVibration { amplitude: 0.5, stop: false });
+    assert_eq!(
+        feed.vibration()[1],
+        XrVibration {
+            amplitude: 0.5,
+            stop: false
+        }
+    );
     assert_eq!(feed.vibration()[0], XrVibration::STOP);
     // Lost: the runtime says untracked (and gives garbage poses, which are ignored).
     let mut lost = XrSample::untracked(0.011);
@@ -217,23 +228,36 @@ fn stale_samples_count_as_loss() {
 #[test]
 fn vibration_is_proportional_to_force_and_off_without_force() {
     let (mut dev, mut feed) = XrFingertipDevice::new(
-        XrSource::Controllers {
-            hand: XrHand::Left,
-        },
+        XrSource::Controllers { hand: XrHand::Left },
         Pose::IDENTITY,
         stepped(),
     );
-    feed.publish(controller_sample(0.0, Pose::from_translation(DVec3::Y), 0.3));
+    feed.publish(controller_sample(
+        0.0,
+        Pose::from_translation(DVec3::Y),
+        0.3,
+    ));
     run(&mut dev, 5, 1e-3);
-    for (f, amp) in [(0.0, None), (0.01, None), (1.0, Some(0.25)), (3.0, Some(0.75)), (9.0, Some(1.0))] {
+    for (f, amp) in [
+        (0.0, None),
+        (0.01, None),
+        (1.0, Some(0.25)),
+        (3.0, Some(0.75)),
+        (9.0, Some(1.0)),
+    ] {
         // The larger of the two fingertip forces drives the held controller.
-        dev.write_forces([DVec3::new(0.0, f, 0.0), DVec3::new(0.0, 0.0, 0.5 * f)]).unwrap();
+        dev.write_forces([DVec3::new(0.0, f, 0.0), DVec3::new(0.0, 0.0, 0.5 * f)])
+            .unwrap();
         let v = feed.vibration();
         assert_eq!(v[1], XrVibration::STOP, "the other controller stays still");
         match amp {
             None => assert_eq!(v[0], XrVibration::STOP, "{f} N"),
             Some(a) => {
-                assert!(!v[0].stop && (v[0].amplitude - a).abs() < 1e-6, "{f} N: {:?}", v[0]);
+                assert!(
+                    !v[0].stop && (v[0].amplitude - a).abs() < 1e-6,
+                    "{f} N: {:?}",
+                    v[0]
+                );
             }
         }
     }

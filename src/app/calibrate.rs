@@ -71,9 +71,7 @@ pub enum CalibrateError {
     Refused { path: String, why: String },
     #[error("{path}: {why}")]
     Io { path: String, why: String },
-    #[error(
-        "{got} point pairs: a calibration needs at least {MIN_PAIRS}; record more points"
-    )]
+    #[error("{got} point pairs: a calibration needs at least {MIN_PAIRS}; record more points")]
     TooFewPairs { got: usize },
     #[error(
         "the points span less than 1 cm across ({span_mm:.1} mm); touch points that span a plane or a volume"
@@ -203,7 +201,8 @@ impl Calibration {
                 column: e.column(),
                 why: one_line(&e.to_string()),
             })?;
-        cal.check().map_err(|why| CalibrateError::Refused { path: name, why })?;
+        cal.check()
+            .map_err(|why| CalibrateError::Refused { path: name, why })?;
         Ok(cal)
     }
 
@@ -343,9 +342,9 @@ fn parse_pairs_csv(text: &str) -> Result<Vec<PointPair>, (usize, usize, String)>
         .enumerate()
         .map(|(i, l)| (i + 1, l.trim()))
         .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-    let header_ok = lines.next().is_some_and(|(_, h)| {
-        h.split(',').map(str::trim).eq(PAIRS_CSV_HEADER.split(','))
-    });
+    let header_ok = lines
+        .next()
+        .is_some_and(|(_, h)| h.split(',').map(str::trim).eq(PAIRS_CSV_HEADER.split(',')));
     if !header_ok {
         return Err((1, 1, format!("expected the header `{PAIRS_CSV_HEADER}`")));
     }
@@ -365,7 +364,11 @@ fn parse_pairs_csv(text: &str) -> Result<Vec<PointPair>, (usize, usize, String)>
                 .parse::<f64>()
                 .ok()
                 .filter(|x| x.is_finite())
-                .ok_or((line, column, format!("`{}` is not a finite number", f.trim())))?;
+                .ok_or((
+                    line,
+                    column,
+                    format!("`{}` is not a finite number", f.trim()),
+                ))?;
             column += f.len() + 1;
         }
         if fields.next().is_some() {
@@ -497,7 +500,8 @@ impl PairCollector {
             return Collected::Nothing;
         }
         let k = self.pairs.len() + 1;
-        let span = self.window.back().map_or(0.0, |b| b.0) - self.window.front().map_or(0.0, |f| f.0);
+        let span =
+            self.window.back().map_or(0.0, |b| b.0) - self.window.front().map_or(0.0, |f| f.0);
         if self.window.len() < 3 || span < 0.8 * Self::WINDOW_S {
             self.status = format!(
                 "point {k}/{} refused: hold both still for a quarter second before pulling the trigger",
@@ -508,8 +512,16 @@ impl PairCollector {
         let n = self.window.len() as f64;
         let md = self.window.iter().map(|w| w.1).sum::<DVec3>() / n;
         let mt = self.window.iter().map(|w| w.2).sum::<DVec3>() / n;
-        let sd = self.window.iter().map(|w| (w.1 - md).length()).fold(0.0, f64::max);
-        let st = self.window.iter().map(|w| (w.2 - mt).length()).fold(0.0, f64::max);
+        let sd = self
+            .window
+            .iter()
+            .map(|w| (w.1 - md).length())
+            .fold(0.0, f64::max);
+        let st = self
+            .window
+            .iter()
+            .map(|w| (w.2 - mt).length())
+            .fold(0.0, f64::max);
         if sd > Self::STILL_M || st > Self::STILL_M {
             let (what, s) = if st >= sd {
                 ("controller", st)
@@ -702,12 +714,21 @@ mod tests {
         let mut c = PairCollector::new(4);
         assert!(c.status().starts_with("point 1/4"), "{}", c.status());
         // Pressing right away: not a quarter second of data yet.
-        assert_eq!(c.feed(0.0, DVec3::ZERO, DVec3::ONE, true), Collected::Refused);
+        assert_eq!(
+            c.feed(0.0, DVec3::ZERO, DVec3::ONE, true),
+            Collected::Refused
+        );
         assert!(c.status().contains("quarter second"), "{}", c.status());
         let t = still(&mut c, 0.01, DVec3::ZERO, DVec3::ONE);
-        assert_eq!(c.feed(t, DVec3::ZERO, DVec3::ONE, true), Collected::Recorded(1));
+        assert_eq!(
+            c.feed(t, DVec3::ZERO, DVec3::ONE, true),
+            Collected::Recorded(1)
+        );
         // Holding the trigger is not a new press.
-        assert_eq!(c.feed(t + 0.01, DVec3::ZERO, DVec3::ONE, true), Collected::Nothing);
+        assert_eq!(
+            c.feed(t + 0.01, DVec3::ZERO, DVec3::ONE, true),
+            Collected::Nothing
+        );
         assert!(c.status().starts_with("point 2/4"));
         // A moving controller: refused with the motion in mm.
         let mut t = t + 0.02;
@@ -716,18 +737,27 @@ mod tests {
             c.feed(t, DVec3::X * 0.1, s, false);
             t += 1.0 / 90.0;
         }
-        assert_eq!(c.feed(t, DVec3::X * 0.1, DVec3::ONE, true), Collected::Refused);
+        assert_eq!(
+            c.feed(t, DVec3::X * 0.1, DVec3::ONE, true),
+            Collected::Refused
+        );
         assert!(c.status().contains("controller moved"), "{}", c.status());
         // Too close to point 1.
         let t = still(&mut c, t + 0.01, DVec3::X * 0.01, DVec3::ONE);
-        assert_eq!(c.feed(t, DVec3::X * 0.01, DVec3::ONE, true), Collected::Refused);
+        assert_eq!(
+            c.feed(t, DVec3::X * 0.01, DVec3::ONE, true),
+            Collected::Refused
+        );
         assert!(c.status().contains("from point 1"), "{}", c.status());
         let mut t = t + 0.01;
         for k in 1..4 {
             let d = DVec3::new(0.05 * k as f64, 0.03 * (k % 2) as f64, 0.0);
             t = still(&mut c, t, d, d + DVec3::ONE);
             c.feed(t, d, d + DVec3::ONE, false);
-            assert_eq!(c.feed(t + 0.001, d, d + DVec3::ONE, true), Collected::Recorded(k + 1));
+            assert_eq!(
+                c.feed(t + 0.001, d, d + DVec3::ONE, true),
+                Collected::Recorded(k + 1)
+            );
             t += 0.01;
         }
         assert!(c.done());

@@ -188,7 +188,8 @@ mod tests {
     fn world_forces_reach_the_device_rotated_by_the_inverse() {
         let t = pose();
         let mut c = Calibrated::new(probe(), t);
-        c.write_forces([DVec3::X, DVec3::new(0.0, -2.0, 1.0)]).unwrap();
+        c.write_forces([DVec3::X, DVec3::new(0.0, -2.0, 1.0)])
+            .unwrap();
         let inv = t.rotation.inverse();
         let got = c.inner().got;
         assert!((got[0] - inv * DVec3::X).length() < 1e-15, "{:?}", got[0]);

@@ -97,7 +97,9 @@ impl WaypointScript {
         })?;
         let move_s = raw.move_s.unwrap_or(Self::DEFAULT_MOVE_S);
         if !(move_s.is_finite() && move_s > 0.0) {
-            return Err(format!("move_s = {move_s}: must be a positive number of seconds"));
+            return Err(format!(
+                "move_s = {move_s}: must be a positive number of seconds"
+            ));
         }
         if raw.point.is_empty() {
             return Err("no [[point]] entries; list the points the tip visits".into());
@@ -110,7 +112,10 @@ impl WaypointScript {
                 return Err(format!("point {}: position is not finite", i + 1));
             }
             if !(hold_s.is_finite() && hold_s > 0.0) {
-                return Err(format!("point {}: hold_s = {hold_s} must be positive", i + 1));
+                return Err(format!(
+                    "point {}: hold_s = {hold_s} must be positive",
+                    i + 1
+                ));
             }
             points.push(Waypoint { position, hold_s });
         }
@@ -278,7 +283,10 @@ mod tests {
         assert_eq!(mid.holding, None);
         assert!((mid.position.x - 0.05).abs() < 1e-12);
         let held = s.position_at(2.0);
-        assert_eq!((held.holding, held.position), (Some(1), DVec3::new(0.1, 0.0, 0.0)));
+        assert_eq!(
+            (held.holding, held.position),
+            (Some(1), DVec3::new(0.1, 0.0, 0.0))
+        );
         assert!(s.position_at(3.5).finished);
         let mut d = WaypointDevice::new(s);
         let mut prev = d.read(0.0).unwrap().index;
@@ -296,7 +304,11 @@ mod tests {
         let e = WaypointScript::from_toml("[[point]]\nposition = [0, 0]\n").unwrap_err();
         assert!(e.starts_with("2:"), "{e}");
         assert!(!e.contains('\n'));
-        assert!(WaypointScript::from_toml("").unwrap_err().contains("[[point]]"));
+        assert!(
+            WaypointScript::from_toml("")
+                .unwrap_err()
+                .contains("[[point]]")
+        );
         let e = WaypointScript::from_toml("[[point]]\nposition = [0, 0, 0]\nhold_s = -1\n");
         assert!(e.unwrap_err().contains("hold_s"));
     }

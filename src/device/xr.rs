@@ -435,8 +435,7 @@ impl HapticDevice for XrFingertipDevice {
                 self.follower.step(goal, dt);
             }
             self.lost = false;
-            if self.resuming && self.follower.distance_to(&goal) <= self.geometry.resume_within_m
-            {
+            if self.resuming && self.follower.distance_to(&goal) <= self.geometry.resume_within_m {
                 self.resuming = false;
             }
         } else {
