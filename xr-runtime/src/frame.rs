@@ -29,6 +29,10 @@ pub(crate) extern "system" fn wait_frame(
         let (wake, pace) = {
             let mut rt = state::lock();
             let (s, inst) = rt.session_and_instance(session)?;
+            if s.loss_pending {
+                s.lost = true;
+                return Err(xr::Result::ERROR_SESSION_LOST);
+            }
             if !s.running {
                 return Err(xr::Result::ERROR_SESSION_NOT_RUNNING);
             }

@@ -43,6 +43,9 @@ pub(crate) struct SessionData {
     pub(crate) begin_time: Option<i64>,
     pub(crate) exit_requested: bool,
     pub(crate) lost: bool,
+    /// LOSS_PENDING was entered; the session becomes lost once the app has been told
+    /// (the event polled) or at its next xrWaitFrame, so the frame in flight can finish.
+    pub(crate) loss_pending: bool,
     focus_marks: Vec<(bool, bool)>,
     exit_done: bool,
     loss_done: bool,
@@ -117,7 +120,7 @@ fn walk_to_stopping(s: &mut SessionData, inst: &mut InstanceData, h: u64, time: 
 /// just became LOSS_PENDING.
 pub(crate) fn update(s: &mut SessionData, inst: &mut InstanceData, h: u64, clock: i64) -> bool {
     let Some(begin) = s.begin_time else { return false };
-    if s.lost {
+    if s.lost || s.loss_pending {
         return false;
     }
     let script = inst.script.clone();
@@ -137,7 +140,7 @@ pub(crate) fn update(s: &mut SessionData, inst: &mut InstanceData, h: u64, clock
     {
         s.loss_done = true;
         transition(s, inst, h, xr::SessionState::LOSS_PENDING, at(tl));
-        s.lost = true;
+        s.loss_pending = true;
         return true;
     }
     if s.running && matches!(s.state, xr::SessionState::VISIBLE | xr::SessionState::FOCUSED) {
@@ -226,6 +229,7 @@ pub(crate) extern "system" fn create_session(
             begin_time: None,
             exit_requested: false,
             lost: false,
+            loss_pending: false,
             focus_marks: vec![(false, false); script.session.focus_lost.len()],
             exit_done: false,
             loss_done: false,
@@ -388,6 +392,11 @@ pub(crate) extern "system" fn poll_event(instance: xr::Instance, buf: *mut xr::E
         }
         match inst.events.pop_front() {
             Some(e) => {
+                if let Event::State { session, state: xr::SessionState::LOSS_PENDING, .. } = e
+                    && let Some(s) = rt.sessions.get_mut(&session)
+                {
+                    s.lost = true;
+                }
                 write_event(buf, e);
                 Ok(xr::Result::SUCCESS)
             }

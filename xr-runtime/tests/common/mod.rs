@@ -17,17 +17,25 @@ pub fn serial() -> MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// target/<profile>/ of this test binary (tests live in target/<profile>/deps/).
+/// The runtime library this test run built. `cargo test` rebuilds the cdylib in
+/// target/<profile>/deps/ (next to the test binary) but does not copy it up to
+/// target/<profile>/ (only `cargo build` does), so the deps/ copy is the fresh one.
 pub fn runtime_lib() -> PathBuf {
     let exe = std::env::current_exe().expect("current_exe");
-    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
-    let lib = dir.join("libgraspxr_xr_runtime.so");
-    assert!(
-        lib.exists(),
-        "{} is missing: `cargo test -p graspxr-xr-runtime` builds the cdylib; build it with `cargo build -p graspxr-xr-runtime`",
-        lib.display()
-    );
-    lib
+    let deps = exe.parent().expect("target/<profile>/deps");
+    let fresh = deps.join("libgraspxr_xr_runtime.so");
+    if fresh.exists() {
+        return fresh;
+    }
+    let up = deps.parent().map(|d| d.join("libgraspxr_xr_runtime.so"));
+    match up {
+        Some(lib) if lib.exists() => lib,
+        _ => panic!(
+            "libgraspxr_xr_runtime.so is missing next to {}: `cargo test -p graspxr-xr-runtime` builds the cdylib; \
+             build it with `cargo build -p graspxr-xr-runtime`",
+            exe.display()
+        ),
+    }
 }
 
 pub fn temp_dir(name: &str) -> PathBuf {
