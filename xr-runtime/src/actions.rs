@@ -80,8 +80,20 @@ fn components(p: Profile, hand: Hand) -> Vec<&'static str> {
                 "input/thumbrest/touch",
             ]);
             match hand {
-                Hand::Left => c.extend(["input/x/click", "input/x/touch", "input/y/click", "input/y/touch", "input/menu/click"]),
-                Hand::Right => c.extend(["input/a/click", "input/a/touch", "input/b/click", "input/b/touch", "input/system/click"]),
+                Hand::Left => c.extend([
+                    "input/x/click",
+                    "input/x/touch",
+                    "input/y/click",
+                    "input/y/touch",
+                    "input/menu/click",
+                ]),
+                Hand::Right => c.extend([
+                    "input/a/click",
+                    "input/a/touch",
+                    "input/b/click",
+                    "input/b/touch",
+                    "input/system/click",
+                ]),
             }
         }
         Profile::ValveIndex => c.extend([
@@ -125,14 +137,17 @@ fn components(p: Profile, hand: Hand) -> Vec<&'static str> {
 
 /// Accepts a component or its parent identifier (`input/trigger` for `…/value`).
 fn component_ok(p: Profile, hand: Hand, comp: &str) -> bool {
-    components(p, hand).iter().any(|c| *c == comp || c.strip_prefix(comp).is_some_and(|r| r.starts_with('/')))
+    components(p, hand)
+        .iter()
+        .any(|c| *c == comp || c.strip_prefix(comp).is_some_and(|r| r.starts_with('/')))
 }
 
 fn split_binding(s: &str) -> Option<(Hand, &str)> {
     if let Some(r) = s.strip_prefix("/user/hand/left/") {
         Some((Hand::Left, r))
     } else {
-        s.strip_prefix("/user/hand/right/").map(|r| (Hand::Right, r))
+        s.strip_prefix("/user/hand/right/")
+            .map(|r| (Hand::Right, r))
     }
 }
 
@@ -163,8 +178,14 @@ fn read(c: &ControllerSample, comp: &str) -> Option<Val> {
         ("thumbstick" | "trackpad", Some("x")) => Val::F(c.thumbstick.x),
         ("thumbstick" | "trackpad", Some("y")) => Val::F(c.thumbstick.y),
         ("thumbstick" | "trackpad", Some("click")) => button(Button::Thumbstick),
-        ("thumbstick" | "trackpad", Some("force")) => Val::F(if c.pressed(Button::Thumbstick) { 1.0 } else { 0.0 }),
-        ("thumbstick" | "trackpad", Some("touch")) => Val::B(c.pressed(Button::Thumbstick) || c.thumbstick != DVec2::ZERO),
+        ("thumbstick" | "trackpad", Some("force")) => Val::F(if c.pressed(Button::Thumbstick) {
+            1.0
+        } else {
+            0.0
+        }),
+        ("thumbstick" | "trackpad", Some("touch")) => {
+            Val::B(c.pressed(Button::Thumbstick) || c.thumbstick != DVec2::ZERO)
+        }
         ("thumbrest", _) => Val::B(false),
         (name, _) => button(Button::from_name(name)?),
     })
@@ -187,7 +208,9 @@ fn slot_hand(slot: usize, h: Hand) -> bool {
 }
 
 fn name_ok(s: &str) -> bool {
-    !s.is_empty() && s.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b"-_.".contains(&b))
+    !s.is_empty()
+        && s.bytes()
+            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b"-_.".contains(&b))
 }
 
 pub(crate) extern "system" fn create_action_set(
@@ -217,7 +240,15 @@ pub(crate) extern "system" fn create_action_set(
             return Err(xr::Result::ERROR_LOCALIZED_NAME_DUPLICATED);
         }
         let h = rt.new_handle();
-        rt.action_sets.insert(h, ActionSetData { instance: ih, name, localized, attached: false });
+        rt.action_sets.insert(
+            h,
+            ActionSetData {
+                instance: ih,
+                name,
+                localized,
+                attached: false,
+            },
+        );
         *out = xr::ActionSet::from_raw(h);
         Ok(xr::Result::SUCCESS)
     })
@@ -226,7 +257,9 @@ pub(crate) extern "system" fn create_action_set(
 pub(crate) extern "system" fn destroy_action_set(set: xr::ActionSet) -> xr::Result {
     ffi::guard(|| {
         let mut rt = state::lock();
-        rt.action_sets.remove(&set.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        rt.action_sets
+            .remove(&set.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         rt.actions.retain(|_, a| a.set != set.into_raw());
         Ok(xr::Result::SUCCESS)
     })
@@ -240,7 +273,10 @@ pub(crate) extern "system" fn create_action(
     ffi::guard(|| {
         let mut rt = state::lock();
         let sh = set.into_raw();
-        let s = rt.action_sets.get(&sh).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let s = rt
+            .action_sets
+            .get(&sh)
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         let ih = s.instance;
         if s.attached {
             return Err(xr::Result::ERROR_ACTIONSETS_ALREADY_ATTACHED);
@@ -258,7 +294,11 @@ pub(crate) extern "system" fn create_action(
         if rt.actions.values().any(|a| a.set == sh && a.name == name) {
             return Err(xr::Result::ERROR_NAME_DUPLICATED);
         }
-        if rt.actions.values().any(|a| a.set == sh && a.localized == localized) {
+        if rt
+            .actions
+            .values()
+            .any(|a| a.set == sh && a.localized == localized)
+        {
             return Err(xr::Result::ERROR_LOCALIZED_NAME_DUPLICATED);
         }
         let valid_types = [
@@ -282,7 +322,17 @@ pub(crate) extern "system" fn create_action(
             subactions.push(raw);
         }
         let h = rt.new_handle();
-        rt.actions.insert(h, ActionData { instance: ih, set: sh, name, localized, ty: info.action_type, subactions });
+        rt.actions.insert(
+            h,
+            ActionData {
+                instance: ih,
+                set: sh,
+                name,
+                localized,
+                ty: info.action_type,
+                subactions,
+            },
+        );
         *out = xr::Action::from_raw(h);
         Ok(xr::Result::SUCCESS)
     })
@@ -291,7 +341,9 @@ pub(crate) extern "system" fn create_action(
 pub(crate) extern "system" fn destroy_action(action: xr::Action) -> xr::Result {
     ffi::guard(|| {
         let mut rt = state::lock();
-        rt.actions.remove(&action.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        rt.actions
+            .remove(&action.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         Ok(xr::Result::SUCCESS)
     })
 }
@@ -307,15 +359,22 @@ pub(crate) extern "system" fn suggest_interaction_profile_bindings(
         // SAFETY: app-provided input structure, type-checked.
         let info = unsafe { ffi::input(info) }?;
         let prof_s = path_str(&rt, info.interaction_profile)?;
-        let profile = Profile::ALL.into_iter().find(|p| p.path() == prof_s).ok_or(xr::Result::ERROR_PATH_UNSUPPORTED)?;
+        let profile = Profile::ALL
+            .into_iter()
+            .find(|p| p.path() == prof_s)
+            .ok_or(xr::Result::ERROR_PATH_UNSUPPORTED)?;
         // SAFETY: count_suggested_bindings elements per the spec's valid usage.
-        let bindings = unsafe { ffi::slice(info.suggested_bindings, info.count_suggested_bindings) }?;
+        let bindings =
+            unsafe { ffi::slice(info.suggested_bindings, info.count_suggested_bindings) }?;
         if bindings.is_empty() {
             return Err(xr::Result::ERROR_VALIDATION_FAILURE);
         }
         let mut list = Vec::new();
         for b in bindings {
-            let a = rt.actions.get(&b.action.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+            let a = rt
+                .actions
+                .get(&b.action.into_raw())
+                .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
             if a.instance != ih {
                 return Err(xr::Result::ERROR_HANDLE_INVALID);
             }
@@ -355,7 +414,10 @@ pub(crate) extern "system" fn attach_session_action_sets(
             return Err(xr::Result::ERROR_VALIDATION_FAILURE);
         }
         for s in sets {
-            let d = rt.action_sets.get(&s.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+            let d = rt
+                .action_sets
+                .get(&s.into_raw())
+                .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
             if d.instance != ih {
                 return Err(xr::Result::ERROR_HANDLE_INVALID);
             }
@@ -373,20 +435,33 @@ pub(crate) extern "system" fn attach_session_action_sets(
         let mut bound_hands = [false; 2];
         if let Some(list) = prof_atom.and_then(|p| inst.suggested.get(&p)) {
             for &(action, path) in list {
-                let Some(a) = rt.actions.get(&action) else { continue };
+                let Some(a) = rt.actions.get(&action) else {
+                    continue;
+                };
                 if !set_ids.contains(&a.set) {
                     continue;
                 }
-                let Some(s) = rt.paths.get(path) else { continue };
-                let Some((hand, comp)) = split_binding(s) else { continue };
+                let Some(s) = rt.paths.get(path) else {
+                    continue;
+                };
+                let Some((hand, comp)) = split_binding(s) else {
+                    continue;
+                };
                 bound_hands[hand as usize] = true;
-                bindings.entry(action).or_default().push(Source { hand, component: comp.to_owned(), path });
+                bindings.entry(action).or_default().push(Source {
+                    hand,
+                    component: comp.to_owned(),
+                    path,
+                });
             }
         }
         let t;
         let frame;
         {
-            let s = rt.sessions.get_mut(&sh).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+            let s = rt
+                .sessions
+                .get_mut(&sh)
+                .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
             s.actions.attached = Some(set_ids);
             s.actions.bindings = bindings;
             for h in Hand::BOTH {
@@ -395,7 +470,10 @@ pub(crate) extern "system" fn attach_session_action_sets(
             t = s.script_t(now_ns());
             frame = s.frame.ended;
         }
-        let inst = rt.instances.get_mut(&ih).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let inst = rt
+            .instances
+            .get_mut(&ih)
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         if bound_hands.iter().any(|&b| b) {
             inst.events.push_back(Event::ProfileChanged { session: sh });
             for h in Hand::BOTH {
@@ -434,12 +512,24 @@ pub(crate) extern "system" fn get_current_interaction_profile(
 }
 
 /// The combined value of an action's sources (filtered to a slot) for its type.
-fn evaluate(a: &ActionData, sources: &[Source], script: &Script, t: f64, slot: usize, hands_on: [bool; 2]) -> Option<ActState> {
+fn evaluate(
+    a: &ActionData,
+    sources: &[Source],
+    script: &Script,
+    t: f64,
+    slot: usize,
+    hands_on: [bool; 2],
+) -> Option<ActState> {
     let mut st = ActState::default();
     let mut any = false;
-    for src in sources.iter().filter(|s| slot_hand(slot, s.hand) && hands_on[s.hand as usize]) {
+    for src in sources
+        .iter()
+        .filter(|s| slot_hand(slot, s.hand) && hands_on[s.hand as usize])
+    {
         let c = script.controller(src.hand, t);
-        let Some(v) = read(&c, &src.component) else { continue };
+        let Some(v) = read(&c, &src.component) else {
+            continue;
+        };
         match (a.ty, v) {
             (xr::ActionType::BOOLEAN_INPUT, Val::B(b)) => st.b |= b,
             (xr::ActionType::BOOLEAN_INPUT, Val::F(f)) => st.b |= f > 0.5,
@@ -464,13 +554,20 @@ fn evaluate(a: &ActionData, sources: &[Source], script: &Script, t: f64, slot: u
     any.then_some(st)
 }
 
-pub(crate) extern "system" fn sync_actions(session: xr::Session, info: *const xr::ActionsSyncInfo) -> xr::Result {
+pub(crate) extern "system" fn sync_actions(
+    session: xr::Session,
+    info: *const xr::ActionsSyncInfo,
+) -> xr::Result {
     ffi::guard(|| {
         let mut guard = state::lock();
         let rt = &mut *guard;
         let sh = session.into_raw();
         let s = rt.session(session)?;
-        let attached = s.actions.attached.clone().ok_or(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED)?;
+        let attached = s
+            .actions
+            .attached
+            .clone()
+            .ok_or(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED)?;
         let focused = s.state == xr::SessionState::FOCUSED;
         // SAFETY: app-provided input structure, type-checked.
         let info = unsafe { ffi::input(info) }?;
@@ -492,34 +589,73 @@ pub(crate) extern "system" fn sync_actions(session: xr::Session, info: *const xr
                 e[h as usize] |= slot_hand(slot, h);
             }
         }
-        let s = rt.sessions.get_mut(&sh).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let s = rt
+            .sessions
+            .get_mut(&sh)
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         let script = rt.instances[&s.instance].script.clone();
         let clock = s.clock(&script);
         let t = s.script_t(clock);
-        let ids: Vec<u64> = rt.actions.iter().filter(|(_, a)| attached.contains(&a.set)).map(|(&k, _)| k).collect();
+        let ids: Vec<u64> = rt
+            .actions
+            .iter()
+            .filter(|(_, a)| attached.contains(&a.set))
+            .map(|(&k, _)| k)
+            .collect();
         for id in ids {
             let a = &rt.actions[&id];
-            let hands_on = if focused { set_hands.get(&a.set).copied().unwrap_or([false; 2]) } else { [false; 2] };
+            let hands_on = if focused {
+                set_hands.get(&a.set).copied().unwrap_or([false; 2])
+            } else {
+                [false; 2]
+            };
             let sources = s.actions.bindings.get(&id).cloned().unwrap_or_default();
             for slot in 0..4 {
-                let prev = s.actions.states.get(&(id, slot)).copied().unwrap_or_default();
+                let prev = s
+                    .actions
+                    .states
+                    .get(&(id, slot))
+                    .copied()
+                    .unwrap_or_default();
                 let mut st = evaluate(a, &sources, &script, t, slot, hands_on).unwrap_or_default();
-                let changed = prev.active && st.active && (prev.b != st.b || prev.f != st.f || prev.v != st.v);
+                let changed = prev.active
+                    && st.active
+                    && (prev.b != st.b || prev.f != st.f || prev.v != st.v);
                 st.changed = changed;
-                st.last_change = if changed || (st.active && !prev.active) { clock } else { prev.last_change };
+                st.last_change = if changed || (st.active && !prev.active) {
+                    clock
+                } else {
+                    prev.last_change
+                };
                 s.actions.states.insert((id, slot), st);
             }
         }
-        Ok(if focused { xr::Result::SUCCESS } else { xr::Result::SESSION_NOT_FOCUSED })
+        Ok(if focused {
+            xr::Result::SUCCESS
+        } else {
+            xr::Result::SESSION_NOT_FOCUSED
+        })
     })
 }
 
 /// Common checks of xrGetActionState*: the action, its type, the subaction path.
-fn state_for(rt: &mut Runtime, session: xr::Session, info: &xr::ActionStateGetInfo, ty: xr::ActionType) -> XrResult<ActState> {
+fn state_for(
+    rt: &mut Runtime,
+    session: xr::Session,
+    info: &xr::ActionStateGetInfo,
+    ty: xr::ActionType,
+) -> XrResult<ActState> {
     let sh = session.into_raw();
     let s = rt.session(session)?;
-    let attached = s.actions.attached.clone().ok_or(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED)?;
-    let a = rt.actions.get(&info.action.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+    let attached = s
+        .actions
+        .attached
+        .clone()
+        .ok_or(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED)?;
+    let a = rt
+        .actions
+        .get(&info.action.into_raw())
+        .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
     if !attached.contains(&a.set) {
         return Err(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED);
     }
@@ -531,12 +667,21 @@ fn state_for(rt: &mut Runtime, session: xr::Session, info: &xr::ActionStateGetIn
         return Err(xr::Result::ERROR_PATH_UNSUPPORTED);
     }
     let slot = slot_of(rt, sub)?;
-    Ok(rt.sessions[&sh].actions.states.get(&(info.action.into_raw(), slot)).copied().unwrap_or_default())
+    Ok(rt.sessions[&sh]
+        .actions
+        .states
+        .get(&(info.action.into_raw(), slot))
+        .copied()
+        .unwrap_or_default())
 }
 
 macro_rules! get_state {
     ($fname:ident, $out:ty, $ty:expr, |$st:ident, $o:ident| $fill:expr) => {
-        pub(crate) extern "system" fn $fname(session: xr::Session, info: *const xr::ActionStateGetInfo, out: *mut $out) -> xr::Result {
+        pub(crate) extern "system" fn $fname(
+            session: xr::Session,
+            info: *const xr::ActionStateGetInfo,
+            out: *mut $out,
+        ) -> xr::Result {
             ffi::guard(|| {
                 let mut rt = state::lock();
                 rt.session(session)?;
@@ -550,27 +695,54 @@ macro_rules! get_state {
     };
 }
 
-get_state!(get_action_state_boolean, xr::ActionStateBoolean, xr::ActionType::BOOLEAN_INPUT, |st, o| {
-    o.current_state = xr_bool(st.active && st.b);
-    o.changed_since_last_sync = xr_bool(st.changed);
-    o.last_change_time = xr::Time::from_nanos(st.last_change);
-    o.is_active = xr_bool(st.active);
-});
-get_state!(get_action_state_float, xr::ActionStateFloat, xr::ActionType::FLOAT_INPUT, |st, o| {
-    o.current_state = if st.active { st.f } else { 0.0 };
-    o.changed_since_last_sync = xr_bool(st.changed);
-    o.last_change_time = xr::Time::from_nanos(st.last_change);
-    o.is_active = xr_bool(st.active);
-});
-get_state!(get_action_state_vector2f, xr::ActionStateVector2f, xr::ActionType::VECTOR2F_INPUT, |st, o| {
-    o.current_state = if st.active { xr::Vector2f { x: st.v[0], y: st.v[1] } } else { xr::Vector2f { x: 0.0, y: 0.0 } };
-    o.changed_since_last_sync = xr_bool(st.changed);
-    o.last_change_time = xr::Time::from_nanos(st.last_change);
-    o.is_active = xr_bool(st.active);
-});
-get_state!(get_action_state_pose, xr::ActionStatePose, xr::ActionType::POSE_INPUT, |st, o| {
-    o.is_active = xr_bool(st.active);
-});
+get_state!(
+    get_action_state_boolean,
+    xr::ActionStateBoolean,
+    xr::ActionType::BOOLEAN_INPUT,
+    |st, o| {
+        o.current_state = xr_bool(st.active && st.b);
+        o.changed_since_last_sync = xr_bool(st.changed);
+        o.last_change_time = xr::Time::from_nanos(st.last_change);
+        o.is_active = xr_bool(st.active);
+    }
+);
+get_state!(
+    get_action_state_float,
+    xr::ActionStateFloat,
+    xr::ActionType::FLOAT_INPUT,
+    |st, o| {
+        o.current_state = if st.active { st.f } else { 0.0 };
+        o.changed_since_last_sync = xr_bool(st.changed);
+        o.last_change_time = xr::Time::from_nanos(st.last_change);
+        o.is_active = xr_bool(st.active);
+    }
+);
+get_state!(
+    get_action_state_vector2f,
+    xr::ActionStateVector2f,
+    xr::ActionType::VECTOR2F_INPUT,
+    |st, o| {
+        o.current_state = if st.active {
+            xr::Vector2f {
+                x: st.v[0],
+                y: st.v[1],
+            }
+        } else {
+            xr::Vector2f { x: 0.0, y: 0.0 }
+        };
+        o.changed_since_last_sync = xr_bool(st.changed);
+        o.last_change_time = xr::Time::from_nanos(st.last_change);
+        o.is_active = xr_bool(st.active);
+    }
+);
+get_state!(
+    get_action_state_pose,
+    xr::ActionStatePose,
+    xr::ActionType::POSE_INPUT,
+    |st, o| {
+        o.is_active = xr_bool(st.active);
+    }
+);
 
 /// The STAGE pose an action space follows at script time `t` (None: inactive or untracked).
 pub(crate) fn pose_source(
@@ -588,10 +760,20 @@ pub(crate) fn pose_source(
         _ => return None,
     };
     let slot = want.map_or(0, |h| h as usize + 1);
-    if !s.actions.states.get(&(action, slot)).is_some_and(|st| st.active) {
+    if !s
+        .actions
+        .states
+        .get(&(action, slot))
+        .is_some_and(|st| st.active)
+    {
         return None;
     }
-    let src = s.actions.bindings.get(&action)?.iter().find(|b| want.is_none_or(|h| h == b.hand))?;
+    let src = s
+        .actions
+        .bindings
+        .get(&action)?
+        .iter()
+        .find(|b| want.is_none_or(|h| h == b.hand))?;
     let c = script.controller(src.hand, t);
     if !c.tracked {
         return None;
@@ -612,22 +794,41 @@ pub(crate) extern "system" fn enumerate_bound_sources_for_action(
     ffi::guard(|| {
         let mut rt = state::lock();
         let s = rt.session(session)?;
-        let attached = s.actions.attached.clone().ok_or(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED)?;
+        let attached = s
+            .actions
+            .attached
+            .clone()
+            .ok_or(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED)?;
         // SAFETY: app-provided input structure, type-checked.
         let info = unsafe { ffi::input(info) }?;
-        let sources: Vec<u64> = s.actions.bindings.get(&info.action.into_raw()).map(|v| v.iter().map(|b| b.path).collect()).unwrap_or_default();
-        let a = rt.actions.get(&info.action.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let sources: Vec<u64> = s
+            .actions
+            .bindings
+            .get(&info.action.into_raw())
+            .map(|v| v.iter().map(|b| b.path).collect())
+            .unwrap_or_default();
+        let a = rt
+            .actions
+            .get(&info.action.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         if !attached.contains(&a.set) {
             return Err(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED);
         }
         // SAFETY: two-call idiom over the app's array.
-        unsafe { ffi::two_call(cap, count, out, sources.len(), |o, i| Ok(*o = xr::Path::from_raw(sources[i]))) }
+        unsafe {
+            ffi::two_call(cap, count, out, sources.len(), |o, i| {
+                *o = xr::Path::from_raw(sources[i]);
+                Ok(())
+            })
+        }
     })
 }
 
 fn title(s: &str) -> String {
     let mut c = s.chars();
-    c.next().map(|f| f.to_uppercase().collect::<String>() + c.as_str()).unwrap_or_default()
+    c.next()
+        .map(|f| f.to_uppercase().collect::<String>() + c.as_str())
+        .unwrap_or_default()
 }
 
 pub(crate) extern "system" fn get_input_source_localized_name(
@@ -665,7 +866,10 @@ pub(crate) extern "system" fn get_input_source_localized_name(
         if w.contains(xr::InputSourceLocalizedNameFlags::COMPONENT) {
             let mut it = comp.split('/').skip(1);
             let id = it.next().unwrap_or("");
-            let sub = it.next().map(|s| format!(" {}", title(s))).unwrap_or_default();
+            let sub = it
+                .next()
+                .map(|s| format!(" {}", title(s)))
+                .unwrap_or_default();
             parts.push(format!("{}{sub}", title(id)));
         }
         let name = parts.join(" ");
@@ -675,11 +879,22 @@ pub(crate) extern "system" fn get_input_source_localized_name(
 }
 
 /// Hands a haptic action reaches (by its bindings, filtered by the subaction path).
-fn haptic_hands(rt: &mut Runtime, session: xr::Session, info: &xr::HapticActionInfo) -> XrResult<Vec<Hand>> {
+fn haptic_hands(
+    rt: &mut Runtime,
+    session: xr::Session,
+    info: &xr::HapticActionInfo,
+) -> XrResult<Vec<Hand>> {
     let sh = session.into_raw();
     let s = rt.session(session)?;
-    let attached = s.actions.attached.clone().ok_or(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED)?;
-    let a = rt.actions.get(&info.action.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+    let attached = s
+        .actions
+        .attached
+        .clone()
+        .ok_or(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED)?;
+    let a = rt
+        .actions
+        .get(&info.action.into_raw())
+        .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
     if !attached.contains(&a.set) {
         return Err(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED);
     }
@@ -695,7 +910,12 @@ fn haptic_hands(rt: &mut Runtime, session: xr::Session, info: &xr::HapticActionI
         .actions
         .bindings
         .get(&info.action.into_raw())
-        .map(|v| v.iter().filter(|b| slot_hand(slot, b.hand)).map(|b| b.hand).collect())
+        .map(|v| {
+            v.iter()
+                .filter(|b| slot_hand(slot, b.hand))
+                .map(|b| b.hand)
+                .collect()
+        })
         .unwrap_or_default();
     hands.dedup();
     Ok(hands)
@@ -735,7 +955,10 @@ pub(crate) extern "system" fn apply_haptic_feedback(
     })
 }
 
-pub(crate) extern "system" fn stop_haptic_feedback(session: xr::Session, info: *const xr::HapticActionInfo) -> xr::Result {
+pub(crate) extern "system" fn stop_haptic_feedback(
+    session: xr::Session,
+    info: *const xr::HapticActionInfo,
+) -> xr::Result {
     ffi::guard(|| {
         let mut rt = state::lock();
         // SAFETY: app-provided input structure, type-checked.
@@ -747,7 +970,11 @@ pub(crate) extern "system" fn stop_haptic_feedback(session: xr::Session, info: *
         }
         let t = s.script_t(s.clock(&inst.script));
         for h in hands {
-            inst.log(t, s.frame.ended, serde_json::json!({"event": "haptic_stop", "hand": h.name()}));
+            inst.log(
+                t,
+                s.frame.ended,
+                serde_json::json!({"event": "haptic_stop", "hand": h.name()}),
+            );
         }
         Ok(xr::Result::SUCCESS)
     })

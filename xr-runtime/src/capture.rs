@@ -22,12 +22,20 @@ fn read_rect(vkd: &SessionVk, c: &SwapchainData, sub: &SubImage) -> Result<(Vec<
     if c.samples > 1 {
         return Err("multisampled swapchain images are not captured".into());
     }
-    let bpp: u32 = if c.format == vk::Format::D16_UNORM { 2 } else { 4 };
+    let bpp: u32 = if c.format == vk::Format::D16_UNORM {
+        2
+    } else {
+        4
+    };
     let (w, h) = (sub.rect.extent.width as u32, sub.rect.extent.height as u32);
     let size = (w * h * bpp) as u64;
     let d = &vkd.device;
     let img = c.images[sub.image as usize].0;
-    let copy_aspect = if is_depth(c.format) { vk::ImageAspectFlags::DEPTH } else { vk::ImageAspectFlags::COLOR };
+    let copy_aspect = if is_depth(c.format) {
+        vk::ImageAspectFlags::DEPTH
+    } else {
+        vk::ImageAspectFlags::COLOR
+    };
     // SAFETY: our own buffer/memory on the app's device; the copy is fenced before reading,
     // and the barriers return the image to the layout the app expects.
     unsafe {
@@ -49,7 +57,12 @@ fn read_rect(vkd: &SessionVk, c: &SwapchainData, sub: &SubImage) -> Result<(Vec<
             d.destroy_buffer(buf, None);
             return Err("no host-visible coherent memory".into());
         };
-        let mem = match d.allocate_memory(&vk::MemoryAllocateInfo::default().allocation_size(req.size).memory_type_index(ty), None) {
+        let mem = match d.allocate_memory(
+            &vk::MemoryAllocateInfo::default()
+                .allocation_size(req.size)
+                .memory_type_index(ty),
+            None,
+        ) {
             Ok(m) => m,
             Err(e) => {
                 d.destroy_buffer(buf, None);
@@ -57,7 +70,8 @@ fn read_rect(vkd: &SessionVk, c: &SwapchainData, sub: &SubImage) -> Result<(Vec<
             }
         };
         let result = (|| {
-            d.bind_buffer_memory(buf, mem, 0).map_err(|e| format!("vkBindBufferMemory: {e}"))?;
+            d.bind_buffer_memory(buf, mem, 0)
+                .map_err(|e| format!("vkBindBufferMemory: {e}"))?;
             let range = vk::ImageSubresourceRange {
                 aspect_mask: aspect(c.format),
                 base_mip_level: 0,
@@ -102,8 +116,16 @@ fn read_rect(vkd: &SessionVk, c: &SwapchainData, sub: &SubImage) -> Result<(Vec<
                     base_array_layer: sub.array_index,
                     layer_count: 1,
                 },
-                image_offset: vk::Offset3D { x: sub.rect.offset.x, y: sub.rect.offset.y, z: 0 },
-                image_extent: vk::Extent3D { width: w, height: h, depth: 1 },
+                image_offset: vk::Offset3D {
+                    x: sub.rect.offset.x,
+                    y: sub.rect.offset.y,
+                    z: 0,
+                },
+                image_extent: vk::Extent3D {
+                    width: w,
+                    height: h,
+                    depth: 1,
+                },
             };
             vkd.submit_and_wait(|d, cb| {
                 d.cmd_pipeline_barrier(
@@ -115,7 +137,13 @@ fn read_rect(vkd: &SessionVk, c: &SwapchainData, sub: &SubImage) -> Result<(Vec<
                     &[],
                     &[to_src],
                 );
-                d.cmd_copy_image_to_buffer(cb, img, vk::ImageLayout::TRANSFER_SRC_OPTIMAL, buf, &[region]);
+                d.cmd_copy_image_to_buffer(
+                    cb,
+                    img,
+                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                    buf,
+                    &[region],
+                );
                 d.cmd_pipeline_barrier(
                     cb,
                     vk::PipelineStageFlags::TRANSFER,
@@ -127,7 +155,9 @@ fn read_rect(vkd: &SessionVk, c: &SwapchainData, sub: &SubImage) -> Result<(Vec<
                 );
             })
             .map_err(|e| format!("capture submit: {e}"))?;
-            let p = d.map_memory(mem, 0, size, vk::MemoryMapFlags::empty()).map_err(|e| format!("vkMapMemory: {e}"))?;
+            let p = d
+                .map_memory(mem, 0, size, vk::MemoryMapFlags::empty())
+                .map_err(|e| format!("vkMapMemory: {e}"))?;
             let bytes = std::slice::from_raw_parts(p as *const u8, size as usize).to_vec();
             d.unmap_memory(mem);
             Ok(bytes)
@@ -138,35 +168,64 @@ fn read_rect(vkd: &SessionVk, c: &SwapchainData, sub: &SubImage) -> Result<(Vec<
     }
 }
 
-fn write_png(path: &Path, w: u32, h: u32, color: png::ColorType, depth: png::BitDepth, data: &[u8]) -> Result<(), String> {
+fn write_png(
+    path: &Path,
+    w: u32,
+    h: u32,
+    color: png::ColorType,
+    depth: png::BitDepth,
+    data: &[u8],
+) -> Result<(), String> {
     let f = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut enc = png::Encoder::new(std::io::BufWriter::new(f), w, h);
     enc.set_color(color);
     enc.set_depth(depth);
-    let mut wr = enc.write_header().map_err(|e| format!("{}: {e}", path.display()))?;
-    wr.write_image_data(data).map_err(|e| format!("{}: {e}", path.display()))
+    let mut wr = enc
+        .write_header()
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    wr.write_image_data(data)
+        .map_err(|e| format!("{}: {e}", path.display()))
 }
 
 fn colour_png(path: &Path, c: &SwapchainData, sub: &SubImage, bytes: &[u8]) -> Result<(), String> {
     let mut rgba = bytes.to_vec();
-    if matches!(c.format, vk::Format::B8G8R8A8_SRGB | vk::Format::B8G8R8A8_UNORM) {
+    if matches!(
+        c.format,
+        vk::Format::B8G8R8A8_SRGB | vk::Format::B8G8R8A8_UNORM
+    ) {
         for px in rgba.chunks_exact_mut(4) {
             px.swap(0, 2);
         }
     }
-    write_png(path, sub.rect.extent.width as u32, sub.rect.extent.height as u32, png::ColorType::Rgba, png::BitDepth::Eight, &rgba)
+    write_png(
+        path,
+        sub.rect.extent.width as u32,
+        sub.rect.extent.height as u32,
+        png::ColorType::Rgba,
+        png::BitDepth::Eight,
+        &rgba,
+    )
 }
 
 /// Depth as 16-bit grey: 0 = near … 65535 = far, whatever the app's depth convention
 /// (minDepth↔nearZ; nearZ > farZ means reversed Z).
-fn depth_png(path: &Path, c: &SwapchainData, sub: &SubImage, bytes: &[u8], bpp: u32, info: &crate::frame::DepthInfo) -> Result<(), String> {
+fn depth_png(
+    path: &Path,
+    c: &SwapchainData,
+    sub: &SubImage,
+    bytes: &[u8],
+    bpp: u32,
+    info: &crate::frame::DepthInfo,
+) -> Result<(), String> {
     let span = (info.max_depth - info.min_depth).max(f32::MIN_POSITIVE);
     let reversed = info.near_z > info.far_z;
     let mut out = Vec::with_capacity(bytes.len() / bpp as usize * 2);
     for t in bytes.chunks_exact(bpp as usize) {
         let d = match c.format {
             vk::Format::D16_UNORM => u16::from_le_bytes([t[0], t[1]]) as f32 / 65535.0,
-            vk::Format::D24_UNORM_S8_UINT => (u32::from_le_bytes([t[0], t[1], t[2], t[3]]) & 0x00FF_FFFF) as f32 / 16_777_215.0,
+            vk::Format::D24_UNORM_S8_UINT => {
+                (u32::from_le_bytes([t[0], t[1], t[2], t[3]]) & 0x00FF_FFFF) as f32 / 16_777_215.0
+            }
             _ => f32::from_le_bytes([t[0], t[1], t[2], t[3]]),
         };
         let mut n = ((d - info.min_depth) / span).clamp(0.0, 1.0);
@@ -175,7 +234,14 @@ fn depth_png(path: &Path, c: &SwapchainData, sub: &SubImage, bytes: &[u8], bpp: 
         }
         out.extend_from_slice(&((n * 65535.0).round() as u16).to_be_bytes());
     }
-    write_png(path, sub.rect.extent.width as u32, sub.rect.extent.height as u32, png::ColorType::Grayscale, png::BitDepth::Sixteen, &out)
+    write_png(
+        path,
+        sub.rect.extent.width as u32,
+        sub.rect.extent.height as u32,
+        png::ColorType::Grayscale,
+        png::BitDepth::Sixteen,
+        &out,
+    )
 }
 
 fn rect_json(r: &ash::vk::Rect2D) -> serde_json::Value {
@@ -183,16 +249,28 @@ fn rect_json(r: &ash::vk::Rect2D) -> serde_json::Value {
 }
 
 fn sub_json(rt: &Runtime, sub: &SubImage) -> serde_json::Value {
-    let fmt = rt.swapchains.get(&sub.swapchain).map(|c| format!("{:?}", c.format)).unwrap_or_default();
+    let fmt = rt
+        .swapchains
+        .get(&sub.swapchain)
+        .map(|c| format!("{:?}", c.format))
+        .unwrap_or_default();
     let r = vk::Rect2D {
-        offset: vk::Offset2D { x: sub.rect.offset.x, y: sub.rect.offset.y },
-        extent: vk::Extent2D { width: sub.rect.extent.width as u32, height: sub.rect.extent.height as u32 },
+        offset: vk::Offset2D {
+            x: sub.rect.offset.x,
+            y: sub.rect.offset.y,
+        },
+        extent: vk::Extent2D {
+            width: sub.rect.extent.width as u32,
+            height: sub.rect.extent.height as u32,
+        },
     };
     json!({"image_rect": rect_json(&r), "array_index": sub.array_index, "format": fmt})
 }
 
 fn space_pose(rt: &Runtime, space: u64, time: i64) -> Option<Pose> {
-    rt.spaces.get(&space).and_then(|sp| space_in_stage(rt, sp, time))
+    rt.spaces
+        .get(&space)
+        .and_then(|sp| space_in_stage(rt, sp, time))
 }
 
 fn merge(mut a: serde_json::Value, b: serde_json::Value) -> serde_json::Value {
@@ -202,7 +280,14 @@ fn merge(mut a: serde_json::Value, b: serde_json::Value) -> serde_json::Value {
     a
 }
 
-pub(crate) fn capture(rt: &Runtime, session: u64, frame: u64, display_time: i64, layers: &[Layer], dir: &Path) -> Result<(), String> {
+pub(crate) fn capture(
+    rt: &Runtime,
+    session: u64,
+    frame: u64,
+    display_time: i64,
+    layers: &[Layer],
+    dir: &Path,
+) -> Result<(), String> {
     let s = rt.sessions.get(&session).ok_or("session gone")?;
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let stem = format!("frame-{frame:05}");
@@ -233,7 +318,14 @@ pub(crate) fn capture(rt: &Runtime, session: u64, frame: u64, display_time: i64,
                         let dc = &rt.swapchains[&dinfo.sub.swapchain];
                         if !projection_done {
                             let (bytes, bpp) = read_rect(&s.vk, dc, &dinfo.sub)?;
-                            depth_png(&dir.join(format!("{stem}-depth-view{i}.png")), dc, &dinfo.sub, &bytes, bpp, dinfo)?;
+                            depth_png(
+                                &dir.join(format!("{stem}-depth-view{i}.png")),
+                                dc,
+                                &dinfo.sub,
+                                &bytes,
+                                bpp,
+                                dinfo,
+                            )?;
                         }
                         one["depth"] = merge(
                             json!({"nearZ": dinfo.near_z, "farZ": dinfo.far_z, "minDepth": dinfo.min_depth, "maxDepth": dinfo.max_depth}),
@@ -249,10 +341,20 @@ pub(crate) fn capture(rt: &Runtime, session: u64, frame: u64, display_time: i64,
                     "views": vj,
                 }));
             }
-            Layer::Quad { space, pose, size, sub } => {
+            Layer::Quad {
+                space,
+                pose,
+                size,
+                sub,
+            } => {
                 let c = &rt.swapchains[&sub.swapchain];
                 let (bytes, _) = read_rect(&s.vk, c, sub)?;
-                colour_png(&dir.join(format!("{stem}-quad{quad_k}.png")), c, sub, &bytes)?;
+                colour_png(
+                    &dir.join(format!("{stem}-quad{quad_k}.png")),
+                    c,
+                    sub,
+                    &bytes,
+                )?;
                 let base = space_pose(rt, *space, display_time);
                 layer_json.push(merge(
                     json!({
@@ -275,5 +377,9 @@ pub(crate) fn capture(rt: &Runtime, session: u64, frame: u64, display_time: i64,
         "layers": layer_json,
     });
     let path = dir.join(format!("{stem}.json"));
-    std::fs::write(&path, serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?).map_err(|e| format!("{}: {e}", path.display()))
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?,
+    )
+    .map_err(|e| format!("{}: {e}", path.display()))
 }

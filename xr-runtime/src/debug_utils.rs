@@ -18,7 +18,10 @@ pub(crate) struct MessengerData {
 }
 
 impl MessengerData {
-    pub(crate) fn from_info(instance: u64, info: &xr::DebugUtilsMessengerCreateInfoEXT) -> Option<MessengerData> {
+    pub(crate) fn from_info(
+        instance: u64,
+        info: &xr::DebugUtilsMessengerCreateInfoEXT,
+    ) -> Option<MessengerData> {
         Some(MessengerData {
             instance,
             severities: info.message_severities,
@@ -28,7 +31,11 @@ impl MessengerData {
         })
     }
 
-    fn wants(&self, sev: xr::DebugUtilsMessageSeverityFlagsEXT, ty: xr::DebugUtilsMessageTypeFlagsEXT) -> bool {
+    fn wants(
+        &self,
+        sev: xr::DebugUtilsMessageSeverityFlagsEXT,
+        ty: xr::DebugUtilsMessageTypeFlagsEXT,
+    ) -> bool {
         self.severities.intersects(sev) && self.types.intersects(ty)
     }
 }
@@ -47,7 +54,11 @@ pub(crate) fn deliver(
 }
 
 /// A runtime-originated message.
-pub(crate) fn runtime_message(list: &[MessengerData], sev: xr::DebugUtilsMessageSeverityFlagsEXT, msg: &str) {
+pub(crate) fn runtime_message(
+    list: &[MessengerData],
+    sev: xr::DebugUtilsMessageSeverityFlagsEXT,
+    msg: &str,
+) {
     let id = c"graspxr-xr-runtime";
     let text = CString::new(msg.replace('\0', " ")).unwrap_or_default();
     let data = xr::DebugUtilsMessengerCallbackDataEXT {
@@ -74,7 +85,8 @@ pub(crate) extern "system" fn create_messenger(
         rt.instance(instance)?;
         // SAFETY: app-provided input structure, type-checked; output checked for null.
         let (info, out) = unsafe { (ffi::input(info)?, ffi::out_ptr(out)?) };
-        let m = MessengerData::from_info(instance.into_raw(), info).ok_or(xr::Result::ERROR_VALIDATION_FAILURE)?;
+        let m = MessengerData::from_info(instance.into_raw(), info)
+            .ok_or(xr::Result::ERROR_VALIDATION_FAILURE)?;
         let h = rt.new_handle();
         rt.messengers.insert(h, m);
         *out = xr::DebugUtilsMessengerEXT::from_raw(h);
@@ -84,7 +96,10 @@ pub(crate) extern "system" fn create_messenger(
 
 pub(crate) extern "system" fn destroy_messenger(m: xr::DebugUtilsMessengerEXT) -> xr::Result {
     ffi::guard(|| {
-        state::lock().messengers.remove(&m.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        state::lock()
+            .messengers
+            .remove(&m.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         Ok(xr::Result::SUCCESS)
     })
 }
@@ -99,7 +114,11 @@ pub(crate) extern "system" fn submit_message(
         let list: Vec<MessengerData> = {
             let mut rt = state::lock();
             rt.instance(instance)?;
-            rt.messengers.values().filter(|m| m.instance == instance.into_raw()).cloned().collect()
+            rt.messengers
+                .values()
+                .filter(|m| m.instance == instance.into_raw())
+                .cloned()
+                .collect()
         };
         // SAFETY: app-provided input structure, type-checked.
         let data = unsafe { ffi::input(data) }?;
@@ -108,7 +127,10 @@ pub(crate) extern "system" fn submit_message(
     })
 }
 
-pub(crate) extern "system" fn set_object_name(instance: xr::Instance, info: *const xr::DebugUtilsObjectNameInfoEXT) -> xr::Result {
+pub(crate) extern "system" fn set_object_name(
+    instance: xr::Instance,
+    info: *const xr::DebugUtilsObjectNameInfoEXT,
+) -> xr::Result {
     ffi::guard(|| {
         state::lock().instance(instance)?;
         // SAFETY: app-provided input structure, type-checked.
@@ -117,7 +139,10 @@ pub(crate) extern "system" fn set_object_name(instance: xr::Instance, info: *con
     })
 }
 
-pub(crate) extern "system" fn begin_label_region(session: xr::Session, info: *const xr::DebugUtilsLabelEXT) -> xr::Result {
+pub(crate) extern "system" fn begin_label_region(
+    session: xr::Session,
+    info: *const xr::DebugUtilsLabelEXT,
+) -> xr::Result {
     ffi::guard(|| {
         state::lock().session(session)?;
         // SAFETY: app-provided input structure, type-checked.
@@ -133,7 +158,10 @@ pub(crate) extern "system" fn end_label_region(session: xr::Session) -> xr::Resu
     })
 }
 
-pub(crate) extern "system" fn insert_label(session: xr::Session, info: *const xr::DebugUtilsLabelEXT) -> xr::Result {
+pub(crate) extern "system" fn insert_label(
+    session: xr::Session,
+    info: *const xr::DebugUtilsLabelEXT,
+) -> xr::Result {
     ffi::guard(|| {
         state::lock().session(session)?;
         // SAFETY: app-provided input structure, type-checked.

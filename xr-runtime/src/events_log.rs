@@ -20,8 +20,14 @@ impl EventsLog {
         let first = !TRUNCATED.swap(true, Ordering::SeqCst);
         let mut o = OpenOptions::new();
         o.create(true);
-        if first { o.write(true).truncate(true) } else { o.append(true) };
-        Ok(EventsLog { file: o.open(dir.join("events.jsonl"))? })
+        if first {
+            o.write(true).truncate(true)
+        } else {
+            o.append(true)
+        };
+        Ok(EventsLog {
+            file: o.open(dir.join("events.jsonl"))?,
+        })
     }
 
     /// Writes `{"t_s":…,"frame":…, <fields>}` as one line.

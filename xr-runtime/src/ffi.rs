@@ -230,7 +230,12 @@ pub(crate) unsafe fn two_call_str(
 ) -> XrResult<xr::Result> {
     let bytes: Vec<u8> = s.bytes().chain(std::iter::once(0)).collect();
     // SAFETY: forwarded caller contract.
-    unsafe { two_call(cap, count, buf, bytes.len(), |c, i| Ok(*c = bytes[i] as c_char)) }
+    unsafe {
+        two_call(cap, count, buf, bytes.len(), |c, i| {
+            *c = bytes[i] as c_char;
+            Ok(())
+        })
+    }
 }
 
 /// Copies `s` into a fixed-size C string array, truncating and NUL-terminating.
@@ -246,7 +251,10 @@ pub(crate) fn write_str(dst: &mut [c_char], s: &str) {
 
 /// Reads a fixed-size C string array; it must contain a NUL.
 pub(crate) fn array_str(a: &[c_char]) -> XrResult<&str> {
-    let len = a.iter().position(|&c| c == 0).ok_or(xr::Result::ERROR_VALIDATION_FAILURE)?;
+    let len = a
+        .iter()
+        .position(|&c| c == 0)
+        .ok_or(xr::Result::ERROR_VALIDATION_FAILURE)?;
     // SAFETY: `a` holds `len` initialised bytes; c_char and u8 have the same layout.
     let bytes = unsafe { std::slice::from_raw_parts(a.as_ptr() as *const u8, len) };
     std::str::from_utf8(bytes).map_err(|_| xr::Result::ERROR_VALIDATION_FAILURE)
@@ -261,7 +269,9 @@ pub(crate) unsafe fn cstr<'a>(p: *const c_char) -> XrResult<&'a str> {
         return Err(xr::Result::ERROR_VALIDATION_FAILURE);
     }
     // SAFETY: per the caller.
-    unsafe { CStr::from_ptr(p) }.to_str().map_err(|_| xr::Result::ERROR_VALIDATION_FAILURE)
+    unsafe { CStr::from_ptr(p) }
+        .to_str()
+        .map_err(|_| xr::Result::ERROR_VALIDATION_FAILURE)
 }
 
 /// Reads `n` elements of a C array (null allowed when `n == 0`).

@@ -75,11 +75,18 @@ pub(crate) extern "system" fn wait_frame(
         fs.predicted_display_time = xr::Time::from_nanos(pdt);
         fs.predicted_display_period = xr::Duration::from_nanos(period);
         fs.should_render = xr_bool(s.visible());
-        Ok(if loss { xr::Result::SESSION_LOSS_PENDING } else { xr::Result::SUCCESS })
+        Ok(if loss {
+            xr::Result::SESSION_LOSS_PENDING
+        } else {
+            xr::Result::SUCCESS
+        })
     })
 }
 
-pub(crate) extern "system" fn begin_frame(session: xr::Session, info: *const xr::FrameBeginInfo) -> xr::Result {
+pub(crate) extern "system" fn begin_frame(
+    session: xr::Session,
+    info: *const xr::FrameBeginInfo,
+) -> xr::Result {
     ffi::guard(|| {
         let mut rt = state::lock();
         let s = rt.session(session)?;
@@ -96,7 +103,11 @@ pub(crate) extern "system" fn begin_frame(session: xr::Session, info: *const xr:
         s.frame.waits_unbegun -= 1;
         let discarded = s.frame.in_frame;
         s.frame.in_frame = true;
-        Ok(if discarded { xr::Result::FRAME_DISCARDED } else { xr::Result::SUCCESS })
+        Ok(if discarded {
+            xr::Result::FRAME_DISCARDED
+        } else {
+            xr::Result::SUCCESS
+        })
     })
 }
 
@@ -128,12 +139,23 @@ pub(crate) struct ProjView {
 
 #[derive(Clone, Debug)]
 pub(crate) enum Layer {
-    Projection { space: u64, views: Vec<ProjView> },
-    Quad { space: u64, pose: Pose, size: xr::Extent2Df, sub: SubImage },
+    Projection {
+        space: u64,
+        views: Vec<ProjView>,
+    },
+    Quad {
+        space: u64,
+        pose: Pose,
+        size: xr::Extent2Df,
+        sub: SubImage,
+    },
 }
 
 fn check_sub(rt: &Runtime, session: u64, sub: &xr::SwapchainSubImage) -> XrResult<SubImage> {
-    let c = rt.swapchains.get(&sub.swapchain.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+    let c = rt
+        .swapchains
+        .get(&sub.swapchain.into_raw())
+        .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
     if c.session != session {
         return Err(xr::Result::ERROR_HANDLE_INVALID);
     }
@@ -151,11 +173,19 @@ fn check_sub(rt: &Runtime, session: u64, sub: &xr::SwapchainSubImage) -> XrResul
     if !fits {
         return Err(xr::Result::ERROR_SWAPCHAIN_RECT_INVALID);
     }
-    Ok(SubImage { swapchain: sub.swapchain.into_raw(), image, rect: r, array_index: sub.image_array_index })
+    Ok(SubImage {
+        swapchain: sub.swapchain.into_raw(),
+        image,
+        rect: r,
+        array_index: sub.image_array_index,
+    })
 }
 
 fn check_space(rt: &Runtime, session: u64, space: xr::Space) -> XrResult<u64> {
-    let sp = rt.spaces.get(&space.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+    let sp = rt
+        .spaces
+        .get(&space.into_raw())
+        .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
     if sp.session != session {
         return Err(xr::Result::ERROR_HANDLE_INVALID);
     }
@@ -166,7 +196,12 @@ fn check_space(rt: &Runtime, session: u64, space: xr::Space) -> XrResult<u64> {
 ///
 /// # Safety
 /// `info.layers` must hold `info.layer_count` valid layer pointers.
-unsafe fn parse_layers(rt: &Runtime, session: u64, info: &xr::FrameEndInfo, depth_ext: bool) -> XrResult<Vec<Layer>> {
+unsafe fn parse_layers(
+    rt: &Runtime,
+    session: u64,
+    info: &xr::FrameEndInfo,
+    depth_ext: bool,
+) -> XrResult<Vec<Layer>> {
     if info.layer_count > MAX_LAYERS {
         return Err(xr::Result::ERROR_LAYER_LIMIT_EXCEEDED);
     }
@@ -199,7 +234,8 @@ unsafe fn parse_layers(rt: &Runtime, session: u64, info: &xr::FrameEndInfo, dept
                     let sub = check_sub(rt, session, &v.sub_image)?;
                     let depth = if depth_ext {
                         // SAFETY: the view's next chain.
-                        let d: Option<&xr::CompositionLayerDepthInfoKHR> = unsafe { ffi::find_in(v.next) };
+                        let d: Option<&xr::CompositionLayerDepthInfoKHR> =
+                            unsafe { ffi::find_in(v.next) };
                         match d {
                             Some(d) => Some(DepthInfo {
                                 sub: check_sub(rt, session, &d.sub_image)?,
@@ -213,7 +249,12 @@ unsafe fn parse_layers(rt: &Runtime, session: u64, info: &xr::FrameEndInfo, dept
                     } else {
                         None
                     };
-                    pv.push(ProjView { pose: Pose::from_xr(&v.pose), fov: v.fov, sub, depth });
+                    pv.push(ProjView {
+                        pose: Pose::from_xr(&v.pose),
+                        fov: v.fov,
+                        sub,
+                        depth,
+                    });
                 }
                 out.push(Layer::Projection { space, views: pv });
             }
@@ -225,7 +266,12 @@ unsafe fn parse_layers(rt: &Runtime, session: u64, info: &xr::FrameEndInfo, dept
                     return Err(xr::Result::ERROR_POSE_INVALID);
                 }
                 let sub = check_sub(rt, session, &l.sub_image)?;
-                out.push(Layer::Quad { space, pose: Pose::from_xr(&l.pose), size: l.size, sub });
+                out.push(Layer::Quad {
+                    space,
+                    pose: Pose::from_xr(&l.pose),
+                    size: l.size,
+                    sub,
+                });
             }
             _ => return Err(xr::Result::ERROR_LAYER_INVALID),
         }
@@ -233,7 +279,10 @@ unsafe fn parse_layers(rt: &Runtime, session: u64, info: &xr::FrameEndInfo, dept
     Ok(out)
 }
 
-pub(crate) extern "system" fn end_frame(session: xr::Session, info: *const xr::FrameEndInfo) -> xr::Result {
+pub(crate) extern "system" fn end_frame(
+    session: xr::Session,
+    info: *const xr::FrameEndInfo,
+) -> xr::Result {
     ffi::guard(|| {
         let mut guard = state::lock();
         let rt = &mut *guard;
@@ -277,10 +326,10 @@ pub(crate) extern "system" fn end_frame(session: xr::Session, info: *const xr::F
             serde_json::json!({"event": "end_frame", "display_time_ns": dt, "layers": names, "depth": has_depth}),
         );
         let want = inst.script.capture_frame(frame);
-        if let (true, Some(dir)) = (want, inst.out_dir.clone()) {
-            if let Err(e) = capture::capture(rt, h, frame, dt, &layers, &dir) {
-                eprintln!("graspxr-xr-runtime: capture of frame {frame} failed: {e}");
-            }
+        if let (true, Some(dir)) = (want, inst.out_dir.clone())
+            && let Err(e) = capture::capture(rt, h, frame, dt, &layers, &dir)
+        {
+            eprintln!("graspxr-xr-runtime: capture of frame {frame} failed: {e}");
         }
         Ok(xr::Result::SUCCESS)
     })

@@ -32,7 +32,13 @@ pub(crate) extern "system" fn create_hand_tracker(
             return Err(xr::Result::ERROR_VALIDATION_FAILURE);
         }
         let h = rt.new_handle();
-        rt.hand_trackers.insert(h, HandTrackerData { session: session.into_raw(), hand });
+        rt.hand_trackers.insert(
+            h,
+            HandTrackerData {
+                session: session.into_raw(),
+                hand,
+            },
+        );
         *out = xr::HandTrackerEXT::from_raw(h);
         Ok(xr::Result::SUCCESS)
     })
@@ -41,13 +47,21 @@ pub(crate) extern "system" fn create_hand_tracker(
 pub(crate) extern "system" fn destroy_hand_tracker(tracker: xr::HandTrackerEXT) -> xr::Result {
     ffi::guard(|| {
         let mut rt = state::lock();
-        rt.hand_trackers.remove(&tracker.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        rt.hand_trackers
+            .remove(&tracker.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         Ok(xr::Result::SUCCESS)
     })
 }
 
 /// Joints relative to the base space at `time`; None when the hand or base is untracked.
-fn located(rt: &Runtime, session: u64, hand: Hand, base: u64, time: i64) -> Option<[(Pose, f64); JOINT_COUNT]> {
+fn located(
+    rt: &Runtime,
+    session: u64,
+    hand: Hand,
+    base: u64,
+    time: i64,
+) -> Option<[(Pose, f64); JOINT_COUNT]> {
     let s = rt.sessions.get(&session)?;
     let script = &rt.instances.get(&s.instance)?.script;
     let sample = script.hand(hand, s.script_t(time));
@@ -65,12 +79,18 @@ pub(crate) extern "system" fn locate_hand_joints(
 ) -> xr::Result {
     ffi::guard(|| {
         let mut rt = state::lock();
-        let t = rt.hand_trackers.get(&tracker.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let t = rt
+            .hand_trackers
+            .get(&tracker.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         let (session, hand) = (t.session, t.hand);
         rt.session(xr::Session::from_raw(session))?;
         // SAFETY: app-provided input/output structures, type-checked.
         let (info, out) = unsafe { (ffi::input(info)?, ffi::output(out)?) };
-        let base = rt.spaces.get(&info.base_space.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let base = rt
+            .spaces
+            .get(&info.base_space.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         if base.session != session {
             return Err(xr::Result::ERROR_VALIDATION_FAILURE);
         }
@@ -115,7 +135,8 @@ pub(crate) extern "system" fn locate_hand_joints(
                 match (&a, &b, &now) {
                     (Some(a), Some(b), Some(_)) => {
                         let (l, w) = velocity(&a[i].0, &b[i].0, 2.0 * H as f64 / 1e9);
-                        jv.velocity_flags = xr::SpaceVelocityFlags::LINEAR_VALID | xr::SpaceVelocityFlags::ANGULAR_VALID;
+                        jv.velocity_flags = xr::SpaceVelocityFlags::LINEAR_VALID
+                            | xr::SpaceVelocityFlags::ANGULAR_VALID;
                         jv.linear_velocity = v3f(l);
                         jv.angular_velocity = v3f(w);
                     }

@@ -25,7 +25,13 @@ pub(crate) enum Finger {
 }
 
 impl Finger {
-    const ALL: [Finger; 5] = [Finger::Thumb, Finger::Index, Finger::Middle, Finger::Ring, Finger::Little];
+    const ALL: [Finger; 5] = [
+        Finger::Thumb,
+        Finger::Index,
+        Finger::Middle,
+        Finger::Ring,
+        Finger::Little,
+    ];
 
     /// Joint indices of this finger, metacarpal first, tip last.
     fn joints(self) -> &'static [usize] {
@@ -75,7 +81,10 @@ fn nominal_chain(hand: Hand, f: Finger) -> Vec<DVec3> {
         Finger::Ring => (-0.020, 0.085, [0.043, 0.027, 0.022]),
         _ => (-0.038, 0.078, [0.034, 0.019, 0.020]),
     };
-    let mut out = vec![DVec3::new(s * lat * 0.5, 0.0, -0.015), DVec3::new(s * lat, 0.0, -palm)];
+    let mut out = vec![
+        DVec3::new(s * lat * 0.5, 0.0, -0.015),
+        DVec3::new(s * lat, 0.0, -palm),
+    ];
     let dir = DVec3::new(0.0, -0.15, -1.0).normalize();
     for l in segs {
         let last = *out.last().expect("non-empty");
@@ -96,10 +105,12 @@ fn bezier(m: DVec3, c: DVec3, t: DVec3, u: f64) -> DVec3 {
 const SAMPLES: usize = 64;
 
 fn curve_length(m: DVec3, c: DVec3, t: DVec3) -> f64 {
-    (0..SAMPLES).map(|i| {
-        let (a, b) = (i as f64 / SAMPLES as f64, (i + 1) as f64 / SAMPLES as f64);
-        (bezier(m, c, t, b) - bezier(m, c, t, a)).length()
-    }).sum()
+    (0..SAMPLES)
+        .map(|i| {
+            let (a, b) = (i as f64 / SAMPLES as f64, (i + 1) as f64 / SAMPLES as f64);
+            (bezier(m, c, t, b) - bezier(m, c, t, a)).length()
+        })
+        .sum()
 }
 
 /// Re-lays a chain so that it starts at the nominal metacarpal and ends exactly at `tip`.
@@ -115,12 +126,18 @@ fn bend_chain(nominal: &[DVec3], tip: DVec3) -> Vec<DVec3> {
     if chord < total {
         for _ in 0..30 {
             arm = 0.5 * (lo + hi);
-            if curve_length(m, m + dir0 * arm, tip) > total { hi = arm } else { lo = arm }
+            if curve_length(m, m + dir0 * arm, tip) > total {
+                hi = arm
+            } else {
+                lo = arm
+            }
         }
     }
     let c = m + dir0 * arm;
     // Arc-length table, then joints at the nominal fractions.
-    let pts: Vec<DVec3> = (0..=SAMPLES).map(|i| bezier(m, c, tip, i as f64 / SAMPLES as f64)).collect();
+    let pts: Vec<DVec3> = (0..=SAMPLES)
+        .map(|i| bezier(m, c, tip, i as f64 / SAMPLES as f64))
+        .collect();
     let mut cum = vec![0.0];
     for w in pts.windows(2) {
         cum.push(cum.last().expect("non-empty") + (w[1] - w[0]).length());
@@ -131,8 +148,16 @@ fn bend_chain(nominal: &[DVec3], tip: DVec3) -> Vec<DVec3> {
     for l in &seg[..seg.len() - 1] {
         acc += l;
         let target = acc / total * len;
-        let k = cum.iter().position(|&c| c >= target).unwrap_or(SAMPLES).max(1);
-        let a = if cum[k] > cum[k - 1] { (target - cum[k - 1]) / (cum[k] - cum[k - 1]) } else { 0.0 };
+        let k = cum
+            .iter()
+            .position(|&c| c >= target)
+            .unwrap_or(SAMPLES)
+            .max(1);
+        let a = if cum[k] > cum[k - 1] {
+            (target - cum[k - 1]) / (cum[k] - cum[k - 1])
+        } else {
+            0.0
+        };
         out.push(pts[k - 1].lerp(pts[k], a));
     }
     out.push(tip);
@@ -158,7 +183,10 @@ fn bone_frame(along: DVec3, dorsal: DVec3) -> DQuat {
 pub(crate) fn joints(hand: Hand, s: &HandSample) -> [Joint; JOINT_COUNT] {
     let wrist = s.wrist;
     let inv = wrist.inverse();
-    let mut out = [Joint { pose: wrist, radius: 0.010 }; JOINT_COUNT];
+    let mut out = [Joint {
+        pose: wrist,
+        radius: 0.010,
+    }; JOINT_COUNT];
     out[PALM].pose = wrist.mul(&Pose::new(DVec3::new(0.0, 0.0, -0.0525), DQuat::IDENTITY));
     out[WRIST].pose = wrist;
     for f in Finger::ALL {
@@ -174,9 +202,16 @@ pub(crate) fn joints(hand: Hand, s: &HandSample) -> [Joint; JOINT_COUNT] {
         };
         let ids = f.joints();
         for (k, &id) in ids.iter().enumerate() {
-            let along = if k + 1 < local.len() { local[k + 1] - local[k] } else { local[k] - local[k - 1] };
+            let along = if k + 1 < local.len() {
+                local[k + 1] - local[k]
+            } else {
+                local[k] - local[k - 1]
+            };
             let q = bone_frame(along, DVec3::Y);
-            out[id] = Joint { pose: wrist.mul(&Pose::new(local[k], q)), radius: if k + 1 == ids.len() { 0.008 } else { 0.010 } };
+            out[id] = Joint {
+                pose: wrist.mul(&Pose::new(local[k], q)),
+                radius: if k + 1 == ids.len() { 0.008 } else { 0.010 },
+            };
         }
         // Exactly where the script says, not through a round trip of the wrist transform.
         if let Some(t) = target {
@@ -216,7 +251,10 @@ mod tests {
         let s = sample(Hand::Right, None, Some(DVec3::new(0.06, 0.98, -0.17)));
         let bent = joints(Hand::Right, &s);
         let straight = joints(Hand::Right, &sample(Hand::Right, None, None));
-        assert!((bent[6].pose.p - straight[6].pose.p).length() < 1e-12, "metacarpal fixed");
+        assert!(
+            (bent[6].pose.p - straight[6].pose.p).length() < 1e-12,
+            "metacarpal fixed"
+        );
         for w in [6, 7, 8, 9, 10].windows(2) {
             let d = (bent[w[1]].pose.p - bent[w[0]].pose.p).length();
             assert!(d > 0.005 && d < 0.08, "segment {w:?} length {d}");

@@ -60,7 +60,10 @@ pub(crate) extern "system" fn enumerate_instance_extension_properties(
     })
 }
 
-pub(crate) extern "system" fn create_instance(info: *const xr::InstanceCreateInfo, out: *mut xr::Instance) -> xr::Result {
+pub(crate) extern "system" fn create_instance(
+    info: *const xr::InstanceCreateInfo,
+    out: *mut xr::Instance,
+) -> xr::Result {
     ffi::guard(|| {
         // SAFETY: app-provided input structure, type-checked; output checked for null.
         let (info, out) = unsafe { (ffi::input(info)?, ffi::out_ptr(out)?) };
@@ -72,7 +75,8 @@ pub(crate) extern "system" fn create_instance(info: *const xr::InstanceCreateInf
             return Err(xr::Result::ERROR_NAME_INVALID);
         }
         // SAFETY: enabled_extension_count strings per the spec's valid usage.
-        let names = unsafe { ffi::slice(info.enabled_extension_names, info.enabled_extension_count) }?;
+        let names =
+            unsafe { ffi::slice(info.enabled_extension_names, info.enabled_extension_count) }?;
         let mut exts = Exts::default();
         for &n in names {
             // SAFETY: each is a NUL-terminated string.
@@ -91,19 +95,28 @@ pub(crate) extern "system" fn create_instance(info: *const xr::InstanceCreateInf
                 eprintln!("{line}");
                 // A messenger chained here receives messages about instance creation.
                 // SAFETY: the app's next chain.
-                let chained: Option<&xr::DebugUtilsMessengerCreateInfoEXT> = unsafe { ffi::find_in(info.next) };
-                if let Some(m) = chained.filter(|_| exts.debug_utils).and_then(|c| MessengerData::from_info(0, c)) {
+                let chained: Option<&xr::DebugUtilsMessengerCreateInfoEXT> =
+                    unsafe { ffi::find_in(info.next) };
+                if let Some(m) = chained
+                    .filter(|_| exts.debug_utils)
+                    .and_then(|c| MessengerData::from_info(0, c))
+                {
                     runtime_message(&[m], xr::DebugUtilsMessageSeverityFlagsEXT::ERROR, &line);
                 }
                 return Err(xr::Result::ERROR_INITIALIZATION_FAILED);
             }
         };
-        let out_dir = std::env::var_os("GRASPXR_XR_OUT").filter(|p| !p.is_empty()).map(std::path::PathBuf::from);
+        let out_dir = std::env::var_os("GRASPXR_XR_OUT")
+            .filter(|p| !p.is_empty())
+            .map(std::path::PathBuf::from);
         let log = match &out_dir {
             Some(d) => match EventsLog::open(d) {
                 Ok(l) => Some(l),
                 Err(e) => {
-                    eprintln!("graspxr-xr-runtime: {}: cannot create events.jsonl: {e}", d.display());
+                    eprintln!(
+                        "graspxr-xr-runtime: {}: cannot create events.jsonl: {e}",
+                        d.display()
+                    );
                     return Err(xr::Result::ERROR_INITIALIZATION_FAILED);
                 }
             },
@@ -135,7 +148,12 @@ pub(crate) extern "system" fn destroy_instance(instance: xr::Instance) -> xr::Re
         let mut rt = state::lock();
         let ih = instance.into_raw();
         rt.instance(instance)?;
-        let sessions: Vec<u64> = rt.sessions.iter().filter(|(_, s)| s.instance == ih).map(|(&k, _)| k).collect();
+        let sessions: Vec<u64> = rt
+            .sessions
+            .iter()
+            .filter(|(_, s)| s.instance == ih)
+            .map(|(&k, _)| k)
+            .collect();
         for s in sessions {
             destroy_session_in(&mut rt, s);
         }
@@ -150,7 +168,10 @@ pub(crate) extern "system" fn destroy_instance(instance: xr::Instance) -> xr::Re
     })
 }
 
-pub(crate) extern "system" fn get_instance_properties(instance: xr::Instance, props: *mut xr::InstanceProperties) -> xr::Result {
+pub(crate) extern "system" fn get_instance_properties(
+    instance: xr::Instance,
+    props: *mut xr::InstanceProperties,
+) -> xr::Result {
     ffi::guard(|| {
         state::lock().instance(instance)?;
         // SAFETY: app-provided output structure, type-checked.
@@ -161,7 +182,11 @@ pub(crate) extern "system" fn get_instance_properties(instance: xr::Instance, pr
     })
 }
 
-pub(crate) extern "system" fn get_system(instance: xr::Instance, info: *const xr::SystemGetInfo, id: *mut xr::SystemId) -> xr::Result {
+pub(crate) extern "system" fn get_system(
+    instance: xr::Instance,
+    info: *const xr::SystemGetInfo,
+    id: *mut xr::SystemId,
+) -> xr::Result {
     ffi::guard(|| {
         state::lock().instance(instance)?;
         // SAFETY: app-provided input structure, type-checked; output checked for null.
@@ -198,9 +223,13 @@ pub(crate) extern "system" fn get_system_properties(
             max_swapchain_image_width: 4096,
             max_layer_count: crate::frame::MAX_LAYERS,
         };
-        p.tracking_properties = xr::SystemTrackingProperties { orientation_tracking: xr::TRUE, position_tracking: xr::TRUE };
+        p.tracking_properties = xr::SystemTrackingProperties {
+            orientation_tracking: xr::TRUE,
+            position_tracking: xr::TRUE,
+        };
         // SAFETY: the app's output next chain.
-        let hand: Option<&mut xr::SystemHandTrackingPropertiesEXT> = unsafe { ffi::find_out(p.next) };
+        let hand: Option<&mut xr::SystemHandTrackingPropertiesEXT> =
+            unsafe { ffi::find_out(p.next) };
         if let Some(h) = hand.filter(|_| exts.hand_tracking) {
             h.supports_hand_tracking = xr_bool(true);
         }
@@ -221,7 +250,11 @@ unsafe fn write_name(buf: *mut c_char, n: usize, s: &str) -> ffi::XrResult<xr::R
     Ok(xr::Result::SUCCESS)
 }
 
-pub(crate) extern "system" fn result_to_string(instance: xr::Instance, value: xr::Result, buf: *mut c_char) -> xr::Result {
+pub(crate) extern "system" fn result_to_string(
+    instance: xr::Instance,
+    value: xr::Result,
+    buf: *mut c_char,
+) -> xr::Result {
     ffi::guard(|| {
         state::lock().instance(instance)?;
         let d = format!("{value:?}");

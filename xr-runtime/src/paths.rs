@@ -25,7 +25,10 @@ impl PathTable {
     }
 
     pub(crate) fn get(&self, p: u64) -> Option<&str> {
-        (p as usize).checked_sub(1).and_then(|i| self.strs.get(i)).map(String::as_str)
+        (p as usize)
+            .checked_sub(1)
+            .and_then(|i| self.strs.get(i))
+            .map(String::as_str)
     }
 
     /// The atom if the string was ever interned (lookups must not create paths).
@@ -43,11 +46,17 @@ pub(crate) fn well_formed(s: &str) -> bool {
         !seg.is_empty()
             && seg != "."
             && seg != ".."
-            && seg.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b"-_.".contains(&b))
+            && seg
+                .bytes()
+                .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b"-_.".contains(&b))
     })
 }
 
-pub(crate) extern "system" fn string_to_path(instance: xr::Instance, s: *const c_char, path: *mut xr::Path) -> xr::Result {
+pub(crate) extern "system" fn string_to_path(
+    instance: xr::Instance,
+    s: *const c_char,
+    path: *mut xr::Path,
+) -> xr::Result {
     ffi::guard(|| {
         let mut rt = state::lock();
         rt.instance(instance)?;
@@ -73,7 +82,11 @@ pub(crate) extern "system" fn path_to_string(
     ffi::guard(|| {
         let mut rt = state::lock();
         rt.instance(instance)?;
-        let s = rt.paths.get(path.into_raw()).ok_or(xr::Result::ERROR_PATH_INVALID)?.to_owned();
+        let s = rt
+            .paths
+            .get(path.into_raw())
+            .ok_or(xr::Result::ERROR_PATH_INVALID)?
+            .to_owned();
         // SAFETY: two-call idiom over the app's buffer of `cap` chars.
         unsafe { ffi::two_call_str(cap, count, buf, &s) }
     })
@@ -81,7 +94,10 @@ pub(crate) extern "system" fn path_to_string(
 
 /// Resolves a path atom to its string (XR_ERROR_PATH_INVALID for unknown atoms).
 pub(crate) fn path_str(rt: &state::Runtime, p: xr::Path) -> XrResult<String> {
-    rt.paths.get(p.into_raw()).map(str::to_owned).ok_or(xr::Result::ERROR_PATH_INVALID)
+    rt.paths
+        .get(p.into_raw())
+        .map(str::to_owned)
+        .ok_or(xr::Result::ERROR_PATH_INVALID)
 }
 
 #[cfg(test)]
@@ -89,7 +105,9 @@ mod tests {
     #[test]
     fn well_formed_paths() {
         assert!(super::well_formed("/user/hand/left"));
-        assert!(super::well_formed("/interaction_profiles/oculus/touch_controller"));
+        assert!(super::well_formed(
+            "/interaction_profiles/oculus/touch_controller"
+        ));
         assert!(!super::well_formed("/user/hand/"));
         assert!(!super::well_formed("user/hand"));
         assert!(!super::well_formed("/User"));

@@ -11,7 +11,10 @@ pub(crate) struct Pose {
 }
 
 impl Pose {
-    pub(crate) const IDENTITY: Pose = Pose { p: DVec3::ZERO, q: DQuat::IDENTITY };
+    pub(crate) const IDENTITY: Pose = Pose {
+        p: DVec3::ZERO,
+        q: DQuat::IDENTITY,
+    };
 
     pub(crate) fn new(p: DVec3, q: DQuat) -> Self {
         Pose { p, q }
@@ -19,12 +22,18 @@ impl Pose {
 
     /// `self ∘ other`: `other` expressed in `self`'s frame, brought to the parent frame.
     pub(crate) fn mul(&self, other: &Pose) -> Pose {
-        Pose { p: self.p + self.q * other.p, q: (self.q * other.q).normalize() }
+        Pose {
+            p: self.p + self.q * other.p,
+            q: (self.q * other.q).normalize(),
+        }
     }
 
     pub(crate) fn inverse(&self) -> Pose {
         let qi = self.q.inverse();
-        Pose { p: -(qi * self.p), q: qi }
+        Pose {
+            p: -(qi * self.p),
+            q: qi,
+        }
     }
 
     pub(crate) fn transform_point(&self, v: DVec3) -> DVec3 {
@@ -32,12 +41,19 @@ impl Pose {
     }
 
     pub(crate) fn lerp(&self, other: &Pose, a: f64) -> Pose {
-        Pose { p: self.p.lerp(other.p, a), q: self.q.slerp(other.q, a).normalize() }
+        Pose {
+            p: self.p.lerp(other.p, a),
+            q: self.q.slerp(other.q, a).normalize(),
+        }
     }
 
     pub(crate) fn from_xr(p: &xr::Posef) -> Pose {
         Pose {
-            p: DVec3::new(p.position.x as f64, p.position.y as f64, p.position.z as f64),
+            p: DVec3::new(
+                p.position.x as f64,
+                p.position.y as f64,
+                p.position.z as f64,
+            ),
             q: DQuat::from_xyzw(
                 p.orientation.x as f64,
                 p.orientation.y as f64,
@@ -50,8 +66,17 @@ impl Pose {
     pub(crate) fn to_xr(self) -> xr::Posef {
         let q = self.q.normalize();
         xr::Posef {
-            orientation: xr::Quaternionf { x: q.x as f32, y: q.y as f32, z: q.z as f32, w: q.w as f32 },
-            position: xr::Vector3f { x: self.p.x as f32, y: self.p.y as f32, z: self.p.z as f32 },
+            orientation: xr::Quaternionf {
+                x: q.x as f32,
+                y: q.y as f32,
+                z: q.z as f32,
+                w: q.w as f32,
+            },
+            position: xr::Vector3f {
+                x: self.p.x as f32,
+                y: self.p.y as f32,
+                z: self.p.z as f32,
+            },
         }
     }
 
@@ -77,7 +102,11 @@ pub(crate) fn look_at(eye: DVec3, target: DVec3) -> DQuat {
     if fwd == DVec3::ZERO {
         return DQuat::IDENTITY;
     }
-    let up_hint = if fwd.cross(DVec3::Y).length_squared() < 1e-12 { DVec3::Z } else { DVec3::Y };
+    let up_hint = if fwd.cross(DVec3::Y).length_squared() < 1e-12 {
+        DVec3::Z
+    } else {
+        DVec3::Y
+    };
     let z = -fwd;
     let x = up_hint.cross(z).normalize();
     let y = z.cross(x);
@@ -87,7 +116,11 @@ pub(crate) fn look_at(eye: DVec3, target: DVec3) -> DQuat {
 /// Removes pitch and roll: keeps only the rotation about +Y (LOCAL space's definition).
 pub(crate) fn yaw_only(q: DQuat) -> DQuat {
     let f = q * DVec3::NEG_Z;
-    let f = if f.x.abs() + f.z.abs() < 1e-9 { q * DVec3::Y * -f.y.signum() } else { f };
+    let f = if f.x.abs() + f.z.abs() < 1e-9 {
+        q * DVec3::Y * -f.y.signum()
+    } else {
+        f
+    };
     let yaw = (-f.x).atan2(-f.z);
     DQuat::from_rotation_y(yaw)
 }

@@ -54,8 +54,12 @@ pub(crate) enum Profile {
 }
 
 impl Profile {
-    pub(crate) const ALL: [Profile; 4] =
-        [Profile::OculusTouch, Profile::KhrSimple, Profile::ValveIndex, Profile::HtcVive];
+    pub(crate) const ALL: [Profile; 4] = [
+        Profile::OculusTouch,
+        Profile::KhrSimple,
+        Profile::ValveIndex,
+        Profile::HtcVive,
+    ];
     pub(crate) fn path(self) -> &'static str {
         match self {
             Profile::OculusTouch => "/interaction_profiles/oculus/touch_controller",
@@ -143,7 +147,14 @@ struct DisplayToml {
 
 impl Default for DisplayToml {
     fn default() -> Self {
-        DisplayToml { width: 640, height: 640, rate_hz: 90.0, fov_deg: 90.0, ipd_m: 0.063, pace: Pace::Realtime }
+        DisplayToml {
+            width: 640,
+            height: 640,
+            rate_hz: 90.0,
+            fov_deg: 90.0,
+            ipd_m: 0.063,
+            pace: Pace::Realtime,
+        }
     }
 }
 
@@ -377,7 +388,11 @@ impl Script {
     pub(crate) fn parse(text: &str) -> Result<Script, ScriptError> {
         let file: FileToml = toml::from_str(text).map_err(|e| {
             let (line, col) = e.span().map_or((1, 1), |s| line_col(text, s.start));
-            ScriptError { line, col, msg: e.message().trim().replace('\n', " ") }
+            ScriptError {
+                line,
+                col,
+                msg: e.message().trim().replace('\n', " "),
+            }
         })?;
         let err = |span: std::ops::Range<usize>, msg: String| {
             let (line, col) = line_col(text, span.start);
@@ -407,10 +422,16 @@ impl Script {
             pace: d.pace,
         };
 
-        let (sspan, s) = file.session.map(|s| (s.span(), s.into_inner())).unwrap_or_default();
+        let (sspan, s) = file
+            .session
+            .map(|s| (s.span(), s.into_inner()))
+            .unwrap_or_default();
         for &[a, b] in &s.focus_lost {
             if !(a.is_finite() && b.is_finite() && a < b) {
-                return Err(err(sspan.clone(), format!("session.focus_lost [{a}, {b}]: need start < end")));
+                return Err(err(
+                    sspan.clone(),
+                    format!("session.focus_lost [{a}, {b}]: need start < end"),
+                ));
             }
         }
         let session = SessionEvents {
@@ -420,12 +441,21 @@ impl Script {
             instance_loss_at: s.instance_loss_at,
         };
 
-        fn check_times<T>(keys: &[Spanned<T>], t: impl Fn(&T) -> f64, what: &str) -> Result<(), (std::ops::Range<usize>, String)> {
+        fn check_times<T>(
+            keys: &[Spanned<T>],
+            t: impl Fn(&T) -> f64,
+            what: &str,
+        ) -> Result<(), (std::ops::Range<usize>, String)> {
             let mut last = f64::NEG_INFINITY;
             for k in keys {
                 let tk = t(k.get_ref());
                 if !tk.is_finite() || tk < last {
-                    return Err((k.span(), format!("{what} keyframe t = {tk}: times must be finite and non-decreasing")));
+                    return Err((
+                        k.span(),
+                        format!(
+                            "{what} keyframe t = {tk}: times must be finite and non-decreasing"
+                        ),
+                    ));
                 }
                 last = tk;
             }
@@ -439,27 +469,46 @@ impl Script {
             let k = k.get_ref();
             let p = v3(k.position);
             let q = match (k.look_at, k.orientation) {
-                (Some(_), Some(_)) => return Err(err(span, "hmd keyframe: give look_at or orientation, not both".into())),
+                (Some(_), Some(_)) => {
+                    return Err(err(
+                        span,
+                        "hmd keyframe: give look_at or orientation, not both".into(),
+                    ));
+                }
                 (Some(target), None) => look_at(p, v3(target)),
-                (None, Some(o)) => quat(o).ok_or_else(|| err(span.clone(), "hmd orientation is not a quaternion".into()))?,
+                (None, Some(o)) => quat(o).ok_or_else(|| {
+                    err(span.clone(), "hmd orientation is not a quaternion".into())
+                })?,
                 (None, None) => DQuat::IDENTITY,
             };
-            hmd.push(HmdKey { t: k.t, pose: Pose::new(p, q) });
+            hmd.push(HmdKey {
+                t: k.t,
+                pose: Pose::new(p, q),
+            });
         }
         if hmd.is_empty() {
             let p = DVec3::new(0.0, 1.6, 0.5);
-            hmd.push(HmdKey { t: 0.0, pose: Pose::new(p, look_at(p, DVec3::new(0.0, 0.9, -0.2))) });
+            hmd.push(HmdKey {
+                t: 0.0,
+                pose: Pose::new(p, look_at(p, DVec3::new(0.0, 0.9, -0.2))),
+            });
         }
 
         let mut hands: [Vec<HandKey>; 2] = [Vec::new(), Vec::new()];
         for hand in Hand::BOTH {
-            let src = if hand == Hand::Left { &file.hands.left } else { &file.hands.right };
-            check_times(src, |k| k.t, &format!("hands.{}", hand.name())).map_err(|(s, m)| err(s, m))?;
+            let src = if hand == Hand::Left {
+                &file.hands.left
+            } else {
+                &file.hands.right
+            };
+            check_times(src, |k| k.t, &format!("hands.{}", hand.name()))
+                .map_err(|(s, m)| err(s, m))?;
             for k in src {
                 let span = k.span();
                 let k = k.get_ref();
                 let q = match k.wrist_orientation {
-                    Some(o) => quat(o).ok_or_else(|| err(span, "wrist_orientation is not a quaternion".into()))?,
+                    Some(o) => quat(o)
+                        .ok_or_else(|| err(span, "wrist_orientation is not a quaternion".into()))?,
                     None => default_wrist_orientation(hand),
                 };
                 hands[hand as usize].push(HandKey {
@@ -484,18 +533,27 @@ impl Script {
 
         let mut controllers: [Vec<ControllerKey>; 2] = [Vec::new(), Vec::new()];
         for hand in Hand::BOTH {
-            let src = if hand == Hand::Left { &file.controllers.left } else { &file.controllers.right };
-            check_times(src, |k| k.t, &format!("controllers.{}", hand.name())).map_err(|(s, m)| err(s, m))?;
+            let src = if hand == Hand::Left {
+                &file.controllers.left
+            } else {
+                &file.controllers.right
+            };
+            check_times(src, |k| k.t, &format!("controllers.{}", hand.name()))
+                .map_err(|(s, m)| err(s, m))?;
             for k in src {
                 let span = k.span();
                 let k = k.get_ref();
                 let gq = match k.grip_orientation {
-                    Some(o) => quat(o).ok_or_else(|| err(span.clone(), "grip_orientation is not a quaternion".into()))?,
+                    Some(o) => quat(o).ok_or_else(|| {
+                        err(span.clone(), "grip_orientation is not a quaternion".into())
+                    })?,
                     None => DQuat::IDENTITY,
                 };
                 let grip = Pose::new(v3(k.grip), gq);
                 let aq = match k.aim_orientation {
-                    Some(o) => quat(o).ok_or_else(|| err(span.clone(), "aim_orientation is not a quaternion".into()))?,
+                    Some(o) => quat(o).ok_or_else(|| {
+                        err(span.clone(), "aim_orientation is not a quaternion".into())
+                    })?,
                     None => gq,
                 };
                 let aim = match k.aim {
@@ -508,7 +566,8 @@ impl Script {
                     aim,
                     trigger: k.trigger.clamp(0.0, 1.0),
                     squeeze: k.squeeze.clamp(0.0, 1.0),
-                    thumbstick: DVec2::from_array(k.thumbstick).clamp(DVec2::splat(-1.0), DVec2::splat(1.0)),
+                    thumbstick: DVec2::from_array(k.thumbstick)
+                        .clamp(DVec2::splat(-1.0), DVec2::splat(1.0)),
                     buttons: k.buttons.iter().fold(0, |m, b| m | b.bit()),
                     tracked: k.tracked,
                 });
@@ -519,7 +578,10 @@ impl Script {
                 controllers[hand as usize].push(ControllerKey {
                     t: 0.0,
                     grip,
-                    aim: Pose::new(grip.transform_point(DVec3::new(0.0, 0.0, -0.05)), DQuat::IDENTITY),
+                    aim: Pose::new(
+                        grip.transform_point(DVec3::new(0.0, 0.0, -0.05)),
+                        DQuat::IDENTITY,
+                    ),
                     trigger: 0.0,
                     squeeze: 0.0,
                     thumbstick: DVec2::ZERO,
@@ -550,11 +612,13 @@ impl Script {
         let name = std::path::Path::new(&path).display().to_string();
         let text = std::fs::read_to_string(&path)
             .map_err(|e| format!("graspxr-xr-runtime: {name}:1:1: cannot read the script: {e}"))?;
-        Script::parse(&text).map_err(|e| format!("graspxr-xr-runtime: {name}:{}:{}: {}", e.line, e.col, e.msg))
+        Script::parse(&text)
+            .map_err(|e| format!("graspxr-xr-runtime: {name}:{}:{}: {}", e.line, e.col, e.msg))
     }
 
     pub(crate) fn capture_frame(&self, frame: u64) -> bool {
-        self.capture_frames.contains(&frame) || (self.capture_every > 0 && frame % self.capture_every == 0)
+        self.capture_frames.contains(&frame)
+            || (self.capture_every > 0 && frame.is_multiple_of(self.capture_every))
     }
 
     /// The HMD (head, between the eyes) in STAGE at script time `t`.
@@ -624,9 +688,14 @@ mod tests {
 
     #[test]
     fn bad_button_and_decreasing_times_are_rejected() {
-        let e = Script::parse("[[controllers.right]]\nt = 0.0\ngrip = [0,1,0]\nbuttons = [\"q\"]\n").unwrap_err();
+        let e =
+            Script::parse("[[controllers.right]]\nt = 0.0\ngrip = [0,1,0]\nbuttons = [\"q\"]\n")
+                .unwrap_err();
         assert_eq!(e.line, 4, "{e:?}");
-        let e = Script::parse("[[hmd]]\nt = 1.0\nposition = [0,1,0]\n[[hmd]]\nt = 0.5\nposition = [0,1,0]\n").unwrap_err();
+        let e = Script::parse(
+            "[[hmd]]\nt = 1.0\nposition = [0,1,0]\n[[hmd]]\nt = 0.5\nposition = [0,1,0]\n",
+        )
+        .unwrap_err();
         assert!(e.msg.contains("non-decreasing"), "{e:?}");
         assert!(e.line >= 4, "{e:?}");
     }

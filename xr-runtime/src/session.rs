@@ -77,7 +77,10 @@ impl SessionData {
     }
 
     pub(crate) fn visible(&self) -> bool {
-        matches!(self.state, xr::SessionState::VISIBLE | xr::SessionState::FOCUSED)
+        matches!(
+            self.state,
+            xr::SessionState::VISIBLE | xr::SessionState::FOCUSED
+        )
     }
 }
 
@@ -96,11 +99,25 @@ pub(crate) fn state_name(s: xr::SessionState) -> &'static str {
 }
 
 /// Changes state, queues the event and logs it.
-pub(crate) fn transition(s: &mut SessionData, inst: &mut InstanceData, handle: u64, state: xr::SessionState, time: i64) {
+pub(crate) fn transition(
+    s: &mut SessionData,
+    inst: &mut InstanceData,
+    handle: u64,
+    state: xr::SessionState,
+    time: i64,
+) {
     s.state = state;
-    inst.events.push_back(Event::State { session: handle, state, time });
+    inst.events.push_back(Event::State {
+        session: handle,
+        state,
+        time,
+    });
     let t = s.script_t(time);
-    inst.log(t, s.frame.ended, serde_json::json!({"event": "state", "state": state_name(state)}));
+    inst.log(
+        t,
+        s.frame.ended,
+        serde_json::json!({"event": "state", "state": state_name(state)}),
+    );
 }
 
 /// FOCUSED/VISIBLE/SYNCHRONIZED → … → STOPPING.
@@ -119,7 +136,9 @@ fn walk_to_stopping(s: &mut SessionData, inst: &mut InstanceData, h: u64, time: 
 /// Applies the script's session events up to `clock`. Returns true when the session
 /// just became LOSS_PENDING.
 pub(crate) fn update(s: &mut SessionData, inst: &mut InstanceData, h: u64, clock: i64) -> bool {
-    let Some(begin) = s.begin_time else { return false };
+    let Some(begin) = s.begin_time else {
+        return false;
+    };
     if s.lost || s.loss_pending {
         return false;
     }
@@ -131,8 +150,14 @@ pub(crate) fn update(s: &mut SessionData, inst: &mut InstanceData, h: u64, clock
         && t >= tl
     {
         s.instance_loss_done = true;
-        inst.events.push_back(Event::InstanceLossPending { loss_time: at(tl) + 1_000_000_000 });
-        inst.log(t, s.frame.ended, serde_json::json!({"event": "instance_loss_pending"}));
+        inst.events.push_back(Event::InstanceLossPending {
+            loss_time: at(tl) + 1_000_000_000,
+        });
+        inst.log(
+            t,
+            s.frame.ended,
+            serde_json::json!({"event": "instance_loss_pending"}),
+        );
     }
     if let Some(tl) = script.session.loss_pending_at
         && !s.loss_done
@@ -143,7 +168,12 @@ pub(crate) fn update(s: &mut SessionData, inst: &mut InstanceData, h: u64, clock
         s.loss_pending = true;
         return true;
     }
-    if s.running && matches!(s.state, xr::SessionState::VISIBLE | xr::SessionState::FOCUSED) {
+    if s.running
+        && matches!(
+            s.state,
+            xr::SessionState::VISIBLE | xr::SessionState::FOCUSED
+        )
+    {
         for (i, &(t0, t1)) in script.session.focus_lost.iter().enumerate() {
             if !s.focus_marks[i].0 && t >= t0 {
                 s.focus_marks[i].0 = true;
@@ -153,7 +183,11 @@ pub(crate) fn update(s: &mut SessionData, inst: &mut InstanceData, h: u64, clock
             }
             if s.focus_marks[i].0 && !s.focus_marks[i].1 && t >= t1 {
                 s.focus_marks[i].1 = true;
-                let still_lost = script.session.focus_lost.iter().any(|&(a, b)| t >= a && t < b);
+                let still_lost = script
+                    .session
+                    .focus_lost
+                    .iter()
+                    .any(|&(a, b)| t >= a && t < b);
                 if s.state == xr::SessionState::VISIBLE && !still_lost {
                     transition(s, inst, h, xr::SessionState::FOCUSED, at(t1));
                 }
@@ -184,7 +218,12 @@ pub(crate) fn on_first_wait(s: &mut SessionData, inst: &mut InstanceData, h: u64
     transition(s, inst, h, xr::SessionState::SYNCHRONIZED, time);
     transition(s, inst, h, xr::SessionState::VISIBLE, time);
     let t = s.script_t(time);
-    let unfocused = inst.script.session.focus_lost.iter().any(|&(a, b)| t >= a && t < b);
+    let unfocused = inst
+        .script
+        .session
+        .focus_lost
+        .iter()
+        .any(|&(a, b)| t >= a && t < b);
     if !unfocused {
         transition(s, inst, h, xr::SessionState::FOCUSED, time);
     }
@@ -199,7 +238,10 @@ pub(crate) extern "system" fn create_session(
         let mut guard = state::lock();
         let rt = &mut *guard;
         let inst_h = instance.into_raw();
-        let inst = rt.instances.get_mut(&inst_h).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let inst = rt
+            .instances
+            .get_mut(&inst_h)
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         // SAFETY: app-provided input structure, type-checked.
         let info = unsafe { ffi::input(info) }?;
         // SAFETY: checked for null.
@@ -239,7 +281,10 @@ pub(crate) extern "system" fn create_session(
             local_origin: Pose::new(hmd0.p, yaw_only(hmd0.q)),
         };
         let h = rt.new_handle();
-        let inst = rt.instances.get_mut(&inst_h).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let inst = rt
+            .instances
+            .get_mut(&inst_h)
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         let now = now_ns();
         transition(&mut s, inst, h, xr::SessionState::IDLE, now);
         transition(&mut s, inst, h, xr::SessionState::READY, now);
@@ -251,8 +296,15 @@ pub(crate) extern "system" fn create_session(
 
 /// Destroys a session and everything made from it (lost sessions too).
 pub(crate) fn destroy_session_in(rt: &mut Runtime, h: u64) {
-    let Some(mut s) = rt.sessions.remove(&h) else { return };
-    let chains: Vec<u64> = rt.swapchains.iter().filter(|(_, c)| c.session == h).map(|(&k, _)| k).collect();
+    let Some(mut s) = rt.sessions.remove(&h) else {
+        return;
+    };
+    let chains: Vec<u64> = rt
+        .swapchains
+        .iter()
+        .filter(|(_, c)| c.session == h)
+        .map(|(&k, _)| k)
+        .collect();
     for k in chains {
         if let Some(c) = rt.swapchains.remove(&k) {
             c.destroy(&s.vk);
@@ -282,7 +334,10 @@ pub(crate) extern "system" fn destroy_session(session: xr::Session) -> xr::Resul
     })
 }
 
-pub(crate) extern "system" fn begin_session(session: xr::Session, info: *const xr::SessionBeginInfo) -> xr::Result {
+pub(crate) extern "system" fn begin_session(
+    session: xr::Session,
+    info: *const xr::SessionBeginInfo,
+) -> xr::Result {
     ffi::guard(|| {
         let mut rt = state::lock();
         let s = rt.session(session)?;
@@ -351,39 +406,48 @@ fn write_event(buf: &mut xr::EventDataBuffer, e: Event) {
     // and every event struct starts with the same (ty, next) header.
     unsafe {
         match e {
-            Event::State { session, state, time } => {
-                (p as *mut xr::EventDataSessionStateChanged).write(xr::EventDataSessionStateChanged {
+            Event::State {
+                session,
+                state,
+                time,
+            } => (p as *mut xr::EventDataSessionStateChanged).write(
+                xr::EventDataSessionStateChanged {
                     ty: xr::EventDataSessionStateChanged::TYPE,
                     next: std::ptr::null(),
                     session: xr::Session::from_raw(session),
                     state,
                     time: xr::Time::from_nanos(time),
-                })
-            }
-            Event::ProfileChanged { session } => {
-                (p as *mut xr::EventDataInteractionProfileChanged).write(xr::EventDataInteractionProfileChanged {
+                },
+            ),
+            Event::ProfileChanged { session } => (p as *mut xr::EventDataInteractionProfileChanged)
+                .write(xr::EventDataInteractionProfileChanged {
                     ty: xr::EventDataInteractionProfileChanged::TYPE,
                     next: std::ptr::null(),
                     session: xr::Session::from_raw(session),
-                })
-            }
-            Event::InstanceLossPending { loss_time } => {
-                (p as *mut xr::EventDataInstanceLossPending).write(xr::EventDataInstanceLossPending {
+                }),
+            Event::InstanceLossPending { loss_time } => (p
+                as *mut xr::EventDataInstanceLossPending)
+                .write(xr::EventDataInstanceLossPending {
                     ty: xr::EventDataInstanceLossPending::TYPE,
                     next: std::ptr::null(),
                     loss_time: xr::Time::from_nanos(loss_time),
-                })
-            }
+                }),
         }
     }
 }
 
-pub(crate) extern "system" fn poll_event(instance: xr::Instance, buf: *mut xr::EventDataBuffer) -> xr::Result {
+pub(crate) extern "system" fn poll_event(
+    instance: xr::Instance,
+    buf: *mut xr::EventDataBuffer,
+) -> xr::Result {
     ffi::guard(|| {
         let mut guard = state::lock();
         let rt = &mut *guard;
         let ih = instance.into_raw();
-        let inst = rt.instances.get_mut(&ih).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let inst = rt
+            .instances
+            .get_mut(&ih)
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         // SAFETY: app-provided output buffer, type-checked.
         let buf = unsafe { ffi::output(buf) }?;
         for (&h, s) in rt.sessions.iter_mut().filter(|(_, s)| s.instance == ih) {
@@ -392,7 +456,11 @@ pub(crate) extern "system" fn poll_event(instance: xr::Instance, buf: *mut xr::E
         }
         match inst.events.pop_front() {
             Some(e) => {
-                if let Event::State { session, state: xr::SessionState::LOSS_PENDING, .. } = e
+                if let Event::State {
+                    session,
+                    state: xr::SessionState::LOSS_PENDING,
+                    ..
+                } = e
                     && let Some(s) = rt.sessions.get_mut(&session)
                 {
                     s.lost = true;

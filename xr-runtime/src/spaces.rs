@@ -3,7 +3,7 @@
 //! Every space resolves to a pose in STAGE at a given time; locating is then
 //! `inverse(base) ∘ space`.
 
-use crate::ffi::{self, XrResult, xr_bool};
+use crate::ffi::{self, XrResult};
 use crate::pose::{Pose, xr_pose_valid};
 use crate::state::{self, Runtime};
 use glam::{DQuat, DVec3};
@@ -21,8 +21,11 @@ pub(crate) struct SpaceData {
     pub(crate) offset: Pose,
 }
 
-const REFERENCE_SPACES: [xr::ReferenceSpaceType; 3] =
-    [xr::ReferenceSpaceType::VIEW, xr::ReferenceSpaceType::LOCAL, xr::ReferenceSpaceType::STAGE];
+const REFERENCE_SPACES: [xr::ReferenceSpaceType; 3] = [
+    xr::ReferenceSpaceType::VIEW,
+    xr::ReferenceSpaceType::LOCAL,
+    xr::ReferenceSpaceType::STAGE,
+];
 
 /// The pose of a space in STAGE at XrTime `time`; `None` when it is not tracked.
 pub(crate) fn space_in_stage(rt: &Runtime, sp: &SpaceData, time: i64) -> Option<Pose> {
@@ -33,19 +36,29 @@ pub(crate) fn space_in_stage(rt: &Runtime, sp: &SpaceData, time: i64) -> Option<
         SpaceKind::Reference(xr::ReferenceSpaceType::VIEW) => inst.script.hmd(t),
         SpaceKind::Reference(xr::ReferenceSpaceType::LOCAL) => s.local_origin,
         SpaceKind::Reference(_) => Pose::IDENTITY,
-        SpaceKind::Action { action, sub } => crate::actions::pose_source(s, &inst.script, &rt.paths, action, sub, t)?,
+        SpaceKind::Action { action, sub } => {
+            crate::actions::pose_source(s, &inst.script, &rt.paths, action, sub, t)?
+        }
     };
     Some(base.mul(&sp.offset))
 }
 
 /// Space relative to base at `time`.
 pub(crate) fn relative(rt: &Runtime, space: u64, base: u64, time: i64) -> XrResult<Option<Pose>> {
-    let sp = rt.spaces.get(&space).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
-    let bs = rt.spaces.get(&base).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
-    Ok(match (space_in_stage(rt, sp, time), space_in_stage(rt, bs, time)) {
-        (Some(a), Some(b)) => Some(b.inverse().mul(&a)),
-        _ => None,
-    })
+    let sp = rt
+        .spaces
+        .get(&space)
+        .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+    let bs = rt
+        .spaces
+        .get(&base)
+        .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+    Ok(
+        match (space_in_stage(rt, sp, time), space_in_stage(rt, bs, time)) {
+            (Some(a), Some(b)) => Some(b.inverse().mul(&a)),
+            _ => None,
+        },
+    )
 }
 
 pub(crate) fn tracked_flags() -> xr::SpaceLocationFlags {
@@ -63,12 +76,20 @@ pub(crate) fn velocity(a: &Pose, b: &Pose, dt: f64) -> (DVec3, DVec3) {
         dq = -dq;
     }
     let (axis, angle) = dq.to_axis_angle();
-    let ang = if angle.abs() < 1e-12 { DVec3::ZERO } else { axis * angle / dt };
+    let ang = if angle.abs() < 1e-12 {
+        DVec3::ZERO
+    } else {
+        axis * angle / dt
+    };
     (lin, ang)
 }
 
 pub(crate) fn v3f(v: DVec3) -> xr::Vector3f {
-    xr::Vector3f { x: v.x as f32, y: v.y as f32, z: v.z as f32 }
+    xr::Vector3f {
+        x: v.x as f32,
+        y: v.y as f32,
+        z: v.z as f32,
+    }
 }
 
 pub(crate) extern "system" fn enumerate_reference_spaces(
@@ -81,7 +102,12 @@ pub(crate) extern "system" fn enumerate_reference_spaces(
         let mut rt = state::lock();
         rt.session(session)?;
         // SAFETY: two-call idiom over the app's array.
-        unsafe { ffi::two_call(cap, count, out, REFERENCE_SPACES.len(), |o, i| Ok(*o = REFERENCE_SPACES[i])) }
+        unsafe {
+            ffi::two_call(cap, count, out, REFERENCE_SPACES.len(), |o, i| {
+                *o = REFERENCE_SPACES[i];
+                Ok(())
+            })
+        }
     })
 }
 
@@ -99,10 +125,16 @@ pub(crate) extern "system" fn get_reference_space_bounds_rect(
             return Err(xr::Result::ERROR_REFERENCE_SPACE_UNSUPPORTED);
         }
         if ty == xr::ReferenceSpaceType::STAGE {
-            *b = xr::Extent2Df { width: 3.0, height: 3.0 };
+            *b = xr::Extent2Df {
+                width: 3.0,
+                height: 3.0,
+            };
             Ok(xr::Result::SUCCESS)
         } else {
-            *b = xr::Extent2Df { width: 0.0, height: 0.0 };
+            *b = xr::Extent2Df {
+                width: 0.0,
+                height: 0.0,
+            };
             Ok(xr::Result::SPACE_BOUNDS_UNAVAILABLE)
         }
     })
@@ -152,7 +184,10 @@ pub(crate) extern "system" fn create_action_space(
         let info = unsafe { ffi::input(info) }?;
         // SAFETY: checked for null.
         let out = unsafe { ffi::out_ptr(out) }?;
-        let a = rt.actions.get(&info.action.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let a = rt
+            .actions
+            .get(&info.action.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         if a.instance != inst {
             return Err(xr::Result::ERROR_HANDLE_INVALID);
         }
@@ -171,7 +206,10 @@ pub(crate) extern "system" fn create_action_space(
             h,
             SpaceData {
                 session: session.into_raw(),
-                kind: SpaceKind::Action { action: info.action.into_raw(), sub },
+                kind: SpaceKind::Action {
+                    action: info.action.into_raw(),
+                    sub,
+                },
                 offset: Pose::from_xr(&info.pose_in_action_space),
             },
         );
@@ -183,7 +221,9 @@ pub(crate) extern "system" fn create_action_space(
 pub(crate) extern "system" fn destroy_space(space: xr::Space) -> xr::Result {
     ffi::guard(|| {
         let mut rt = state::lock();
-        rt.spaces.remove(&space.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        rt.spaces
+            .remove(&space.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         Ok(xr::Result::SUCCESS)
     })
 }
@@ -196,8 +236,16 @@ pub(crate) extern "system" fn locate_space(
 ) -> xr::Result {
     ffi::guard(|| {
         let mut rt = state::lock();
-        let sess = rt.spaces.get(&space.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?.session;
-        let bsess = rt.spaces.get(&base.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?.session;
+        let sess = rt
+            .spaces
+            .get(&space.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?
+            .session;
+        let bsess = rt
+            .spaces
+            .get(&base.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?
+            .session;
         if sess != bsess {
             return Err(xr::Result::ERROR_VALIDATION_FAILURE);
         }
@@ -221,7 +269,8 @@ pub(crate) extern "system" fn locate_space(
                     let b = relative(&rt, space.into_raw(), base.into_raw(), t + H)?;
                     if let (Some(a), Some(b)) = (a, b) {
                         let (l, w) = velocity(&a, &b, 2.0 * H as f64 / 1e9);
-                        v.velocity_flags = xr::SpaceVelocityFlags::LINEAR_VALID | xr::SpaceVelocityFlags::ANGULAR_VALID;
+                        v.velocity_flags = xr::SpaceVelocityFlags::LINEAR_VALID
+                            | xr::SpaceVelocityFlags::ANGULAR_VALID;
                         v.linear_velocity = v3f(l);
                         v.angular_velocity = v3f(w);
                     } else {
@@ -237,7 +286,6 @@ pub(crate) extern "system" fn locate_space(
                 }
             }
         }
-        let _ = xr_bool(true);
         Ok(xr::Result::SUCCESS)
     })
 }

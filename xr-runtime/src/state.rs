@@ -33,9 +33,17 @@ pub(crate) struct Exts {
 /// A queued xrPollEvent event.
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum Event {
-    State { session: u64, state: xr::SessionState, time: i64 },
-    ProfileChanged { session: u64 },
-    InstanceLossPending { loss_time: i64 },
+    State {
+        session: u64,
+        state: xr::SessionState,
+        time: i64,
+    },
+    ProfileChanged {
+        session: u64,
+    },
+    InstanceLossPending {
+        loss_time: i64,
+    },
 }
 
 pub(crate) struct InstanceData {
@@ -97,12 +105,17 @@ impl Runtime {
     }
 
     pub(crate) fn instance(&mut self, h: xr::Instance) -> XrResult<&mut InstanceData> {
-        self.instances.get_mut(&h.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)
+        self.instances
+            .get_mut(&h.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)
     }
 
     /// A live session (not lost): most session calls go through here.
     pub(crate) fn session(&mut self, h: xr::Session) -> XrResult<&mut SessionData> {
-        let s = self.sessions.get_mut(&h.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let s = self
+            .sessions
+            .get_mut(&h.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         if s.lost {
             return Err(xr::Result::ERROR_SESSION_LOST);
         }
@@ -110,12 +123,21 @@ impl Runtime {
     }
 
     /// Session and its instance, both mutable.
-    pub(crate) fn session_and_instance(&mut self, h: xr::Session) -> XrResult<(&mut SessionData, &mut InstanceData)> {
-        let s = self.sessions.get_mut(&h.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+    pub(crate) fn session_and_instance(
+        &mut self,
+        h: xr::Session,
+    ) -> XrResult<(&mut SessionData, &mut InstanceData)> {
+        let s = self
+            .sessions
+            .get_mut(&h.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         if s.lost {
             return Err(xr::Result::ERROR_SESSION_LOST);
         }
-        let i = self.instances.get_mut(&s.instance).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let i = self
+            .instances
+            .get_mut(&s.instance)
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         Ok((s, i))
     }
 }

@@ -27,12 +27,17 @@ const PREFERRED: [vk::Format; 7] = [
 ];
 
 pub(crate) fn is_depth(f: vk::Format) -> bool {
-    matches!(f, vk::Format::D32_SFLOAT | vk::Format::D16_UNORM | vk::Format::D24_UNORM_S8_UINT)
+    matches!(
+        f,
+        vk::Format::D32_SFLOAT | vk::Format::D16_UNORM | vk::Format::D24_UNORM_S8_UINT
+    )
 }
 
 pub(crate) fn aspect(f: vk::Format) -> vk::ImageAspectFlags {
     match f {
-        vk::Format::D24_UNORM_S8_UINT => vk::ImageAspectFlags::DEPTH | vk::ImageAspectFlags::STENCIL,
+        vk::Format::D24_UNORM_S8_UINT => {
+            vk::ImageAspectFlags::DEPTH | vk::ImageAspectFlags::STENCIL
+        }
         vk::Format::D32_SFLOAT | vk::Format::D16_UNORM => vk::ImageAspectFlags::DEPTH,
         _ => vk::ImageAspectFlags::COLOR,
     }
@@ -40,7 +45,11 @@ pub(crate) fn aspect(f: vk::Format) -> vk::ImageAspectFlags {
 
 /// The layout images are in while the app does not hold them.
 pub(crate) fn rest_layout(f: vk::Format) -> vk::ImageLayout {
-    if is_depth(f) { vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL } else { vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL }
+    if is_depth(f) {
+        vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL
+    } else {
+        vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL
+    }
 }
 
 pub(crate) fn supported_formats(vk: &SessionVk) -> Vec<vk::Format> {
@@ -86,15 +95,34 @@ impl SwapchainData {
     }
 }
 
-fn usage_to_vk(u: xr::SwapchainUsageFlags, depth: bool) -> (vk::ImageUsageFlags, vk::ImageCreateFlags) {
+fn usage_to_vk(
+    u: xr::SwapchainUsageFlags,
+    depth: bool,
+) -> (vk::ImageUsageFlags, vk::ImageCreateFlags) {
     let mut v = vk::ImageUsageFlags::TRANSFER_SRC;
     // The resting layout needs the attachment usage, whatever the app asked for.
-    v |= if depth { vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT } else { vk::ImageUsageFlags::COLOR_ATTACHMENT };
+    v |= if depth {
+        vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT
+    } else {
+        vk::ImageUsageFlags::COLOR_ATTACHMENT
+    };
     let map = [
-        (xr::SwapchainUsageFlags::UNORDERED_ACCESS, vk::ImageUsageFlags::STORAGE),
-        (xr::SwapchainUsageFlags::TRANSFER_DST, vk::ImageUsageFlags::TRANSFER_DST),
-        (xr::SwapchainUsageFlags::SAMPLED, vk::ImageUsageFlags::SAMPLED),
-        (xr::SwapchainUsageFlags::INPUT_ATTACHMENT, vk::ImageUsageFlags::INPUT_ATTACHMENT),
+        (
+            xr::SwapchainUsageFlags::UNORDERED_ACCESS,
+            vk::ImageUsageFlags::STORAGE,
+        ),
+        (
+            xr::SwapchainUsageFlags::TRANSFER_DST,
+            vk::ImageUsageFlags::TRANSFER_DST,
+        ),
+        (
+            xr::SwapchainUsageFlags::SAMPLED,
+            vk::ImageUsageFlags::SAMPLED,
+        ),
+        (
+            xr::SwapchainUsageFlags::INPUT_ATTACHMENT,
+            vk::ImageUsageFlags::INPUT_ATTACHMENT,
+        ),
     ];
     for (x, k) in map {
         if u.contains(x) {
@@ -120,7 +148,12 @@ pub(crate) extern "system" fn enumerate_swapchain_formats(
         let s = rt.session(session)?;
         let f = supported_formats(&s.vk);
         // SAFETY: two-call idiom over the app's array of `cap` formats.
-        unsafe { ffi::two_call(cap, count, formats, f.len(), |o, i| Ok(*o = f[i].as_raw() as i64)) }
+        unsafe {
+            ffi::two_call(cap, count, formats, f.len(), |o, i| {
+                *o = f[i].as_raw() as i64;
+                Ok(())
+            })
+        }
     })
 }
 
@@ -141,13 +174,20 @@ pub(crate) extern "system" fn create_swapchain(
         if info.format > i32::MAX as i64 || !supported_formats(&s.vk).contains(&format) {
             return Err(xr::Result::ERROR_SWAPCHAIN_FORMAT_UNSUPPORTED);
         }
-        if info.create_flags.contains(xr::SwapchainCreateFlags::PROTECTED_CONTENT) {
+        if info
+            .create_flags
+            .contains(xr::SwapchainCreateFlags::PROTECTED_CONTENT)
+        {
             return Err(xr::Result::ERROR_FEATURE_UNSUPPORTED);
         }
         if info.width == 0 || info.height == 0 || info.width > 4096 || info.height > 4096 {
             return Err(xr::Result::ERROR_VALIDATION_FAILURE);
         }
-        if info.face_count != 1 || info.array_size == 0 || info.mip_count == 0 || !info.sample_count.is_power_of_two() {
+        if info.face_count != 1
+            || info.array_size == 0
+            || info.mip_count == 0
+            || !info.sample_count.is_power_of_two()
+        {
             return Err(xr::Result::ERROR_VALIDATION_FAILURE);
         }
         let depth = is_depth(format);
@@ -187,7 +227,11 @@ pub(crate) extern "system" fn create_swapchain(
                 .flags(flags)
                 .image_type(vk::ImageType::TYPE_2D)
                 .format(format)
-                .extent(vk::Extent3D { width: info.width, height: info.height, depth: 1 })
+                .extent(vk::Extent3D {
+                    width: info.width,
+                    height: info.height,
+                    depth: 1,
+                })
                 .mip_levels(info.mip_count)
                 .array_layers(info.array_size)
                 .samples(samples)
@@ -200,12 +244,18 @@ pub(crate) extern "system" fn create_swapchain(
             let made = (|| unsafe {
                 let img = vkd.device.create_image(&ci, None)?;
                 let req = vkd.device.get_image_memory_requirements(img);
-                let ty = vkd.memory_type(req.memory_type_bits, vk::MemoryPropertyFlags::DEVICE_LOCAL, false);
+                let ty = vkd.memory_type(
+                    req.memory_type_bits,
+                    vk::MemoryPropertyFlags::DEVICE_LOCAL,
+                    false,
+                );
                 let Some(ty) = ty else {
                     vkd.device.destroy_image(img, None);
                     return Err(vk::Result::ERROR_OUT_OF_DEVICE_MEMORY);
                 };
-                let ai = vk::MemoryAllocateInfo::default().allocation_size(req.size).memory_type_index(ty);
+                let ai = vk::MemoryAllocateInfo::default()
+                    .allocation_size(req.size)
+                    .memory_type_index(ty);
                 let mem = match vkd.device.allocate_memory(&ai, None) {
                     Ok(m) => m,
                     Err(e) => {
@@ -236,7 +286,8 @@ pub(crate) extern "system" fn create_swapchain(
             layer_count: vk::REMAINING_ARRAY_LAYERS,
         };
         let dst_access = if depth {
-            vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_READ | vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_WRITE
+            vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_READ
+                | vk::AccessFlags::DEPTH_STENCIL_ATTACHMENT_WRITE
         } else {
             vk::AccessFlags::COLOR_ATTACHMENT_READ | vk::AccessFlags::COLOR_ATTACHMENT_WRITE
         };
@@ -294,15 +345,24 @@ pub(crate) extern "system" fn create_swapchain(
 
 /// A swapchain whose session is alive (XR_ERROR_SESSION_LOST otherwise).
 fn chain(rt: &mut state::Runtime, h: xr::Swapchain) -> XrResult<&mut SwapchainData> {
-    let sess = rt.swapchains.get(&h.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?.session;
+    let sess = rt
+        .swapchains
+        .get(&h.into_raw())
+        .ok_or(xr::Result::ERROR_HANDLE_INVALID)?
+        .session;
     rt.session(xr::Session::from_raw(sess))?;
-    rt.swapchains.get_mut(&h.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)
+    rt.swapchains
+        .get_mut(&h.into_raw())
+        .ok_or(xr::Result::ERROR_HANDLE_INVALID)
 }
 
 pub(crate) extern "system" fn destroy_swapchain(swapchain: xr::Swapchain) -> xr::Result {
     ffi::guard(|| {
         let mut rt = state::lock();
-        let c = rt.swapchains.remove(&swapchain.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let c = rt
+            .swapchains
+            .remove(&swapchain.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         if let Some(s) = rt.sessions.get(&c.session) {
             c.destroy(&s.vk);
         }

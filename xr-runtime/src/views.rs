@@ -1,11 +1,11 @@
 //! The one view configuration: PRIMARY_STEREO, symmetric FOV, eyes at ∓ipd/2 along the
 //! HMD's +X with the HMD's orientation (view 0 = left eye).
 
-use crate::ffi::{self, xr_bool};
+use crate::ffi;
 use crate::pose::Pose;
 use crate::script::Script;
 use crate::session::SYSTEM_ID;
-use crate::spaces::{space_in_stage, tracked_flags};
+use crate::spaces::space_in_stage;
 use crate::state;
 use glam::DVec3;
 use openxr_sys as xr;
@@ -17,16 +17,28 @@ pub(crate) const VIEW_COUNT: usize = 2;
 pub(crate) fn eyes(script: &Script, t: f64) -> [Pose; VIEW_COUNT] {
     let hmd = script.hmd(t);
     let h = script.display.ipd_m / 2.0;
-    [Pose::new(DVec3::new(-h, 0.0, 0.0), glam::DQuat::IDENTITY), Pose::new(DVec3::new(h, 0.0, 0.0), glam::DQuat::IDENTITY)]
-        .map(|e| hmd.mul(&e))
+    [
+        Pose::new(DVec3::new(-h, 0.0, 0.0), glam::DQuat::IDENTITY),
+        Pose::new(DVec3::new(h, 0.0, 0.0), glam::DQuat::IDENTITY),
+    ]
+    .map(|e| hmd.mul(&e))
 }
 
 pub(crate) fn fov(script: &Script) -> xr::Fovf {
     let a = (script.display.fov_rad / 2.0) as f32;
-    xr::Fovf { angle_left: -a, angle_right: a, angle_up: a, angle_down: -a }
+    xr::Fovf {
+        angle_left: -a,
+        angle_right: a,
+        angle_up: a,
+        angle_down: -a,
+    }
 }
 
-fn check_system(rt: &mut state::Runtime, instance: xr::Instance, system: xr::SystemId) -> ffi::XrResult<std::sync::Arc<Script>> {
+fn check_system(
+    rt: &mut state::Runtime,
+    instance: xr::Instance,
+    system: xr::SystemId,
+) -> ffi::XrResult<std::sync::Arc<Script>> {
     let inst = rt.instance(instance)?;
     if system.into_raw() != SYSTEM_ID {
         return Err(xr::Result::ERROR_SYSTEM_INVALID);
@@ -44,7 +56,12 @@ pub(crate) extern "system" fn enumerate_view_configurations(
     ffi::guard(|| {
         check_system(&mut state::lock(), instance, system)?;
         // SAFETY: two-call idiom over the app's array.
-        unsafe { ffi::two_call(cap, count, out, 1, |o, _| Ok(*o = xr::ViewConfigurationType::PRIMARY_STEREO)) }
+        unsafe {
+            ffi::two_call(cap, count, out, 1, |o, _| {
+                *o = xr::ViewConfigurationType::PRIMARY_STEREO;
+                Ok(())
+            })
+        }
     })
 }
 
@@ -113,7 +130,12 @@ pub(crate) extern "system" fn enumerate_environment_blend_modes(
             return Err(xr::Result::ERROR_VIEW_CONFIGURATION_TYPE_UNSUPPORTED);
         }
         // SAFETY: two-call idiom over the app's array.
-        unsafe { ffi::two_call(cap, count, out, 1, |o, _| Ok(*o = xr::EnvironmentBlendMode::OPAQUE)) }
+        unsafe {
+            ffi::two_call(cap, count, out, 1, |o, _| {
+                *o = xr::EnvironmentBlendMode::OPAQUE;
+                Ok(())
+            })
+        }
     })
 }
 
@@ -137,7 +159,10 @@ pub(crate) extern "system" fn locate_views(
         if info.display_time.as_nanos() <= 0 {
             return Err(xr::Result::ERROR_TIME_INVALID);
         }
-        let base = rt.spaces.get(&info.space.into_raw()).ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
+        let base = rt
+            .spaces
+            .get(&info.space.into_raw())
+            .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
         if base.session != session.into_raw() {
             return Err(xr::Result::ERROR_VALIDATION_FAILURE);
         }
@@ -156,7 +181,6 @@ pub(crate) extern "system" fn locate_views(
         } else {
             xr::ViewStateFlags::EMPTY
         };
-        let _ = (tracked_flags(), xr_bool(true));
         // SAFETY: two-call idiom over the app's typed array.
         unsafe {
             ffi::two_call(cap, count, views, VIEW_COUNT, |v, i| {

@@ -24,11 +24,15 @@ pub(crate) struct InstanceVk {
     phys_instance: HashMap<u64, u64>,
 }
 
-fn gipa_from_xr(f: Option<xr::platform::VkGetInstanceProcAddr>) -> XrResult<vk::PFN_vkGetInstanceProcAddr> {
+fn gipa_from_xr(
+    f: Option<xr::platform::VkGetInstanceProcAddr>,
+) -> XrResult<vk::PFN_vkGetInstanceProcAddr> {
     let f = f.ok_or(xr::Result::ERROR_VALIDATION_FAILURE)?;
     // SAFETY: both types are `extern "system" fn(instance handle, *const c_char) -> Option<fn()>`;
     // VkInstance is a pointer-sized dispatchable handle in both bindings.
-    Ok(unsafe { std::mem::transmute::<xr::platform::VkGetInstanceProcAddr, vk::PFN_vkGetInstanceProcAddr>(f) })
+    Ok(unsafe {
+        std::mem::transmute::<xr::platform::VkGetInstanceProcAddr, vk::PFN_vkGetInstanceProcAddr>(f)
+    })
 }
 
 fn check_system(inst: &state::InstanceData, system: xr::SystemId) -> XrResult<()> {
@@ -78,7 +82,11 @@ pub(crate) extern "system" fn create_vulkan_instance(
         }
         let gipa = gipa_from_xr(info.pfn_get_instance_proc_addr)?;
         // SAFETY: the app's vkGetInstanceProcAddr, used for global commands (null instance).
-        let entry = unsafe { ash::Entry::from_static_fn(ash::StaticFn { get_instance_proc_addr: gipa }) };
+        let entry = unsafe {
+            ash::Entry::from_static_fn(ash::StaticFn {
+                get_instance_proc_addr: gipa,
+            })
+        };
         let mut created = vk::Instance::null();
         // SAFETY: the app's VkInstanceCreateInfo and allocator, passed on unchanged; nothing
         // is needed for headless use (no surface or swapchain extensions).
@@ -110,7 +118,9 @@ fn device_rank(t: vk::PhysicalDeviceType) -> u32 {
 }
 
 fn load_instance(gipa: vk::PFN_vkGetInstanceProcAddr, raw: u64) -> ash::Instance {
-    let sf = ash::StaticFn { get_instance_proc_addr: gipa };
+    let sf = ash::StaticFn {
+        get_instance_proc_addr: gipa,
+    };
     // SAFETY: `raw` is a live VkInstance created through `gipa`.
     unsafe { ash::Instance::load(&sf, vk::Instance::from_raw(raw)) }
 }
@@ -130,17 +140,22 @@ pub(crate) extern "system" fn get_vulkan_graphics_device2(
         let out = unsafe { ffi::out_ptr(phys_out) }?;
         let raw = info.vulkan_instance as usize as u64;
         let Some(&gipa) = inst.vk.gipa.get(&raw) else {
-            eprintln!("graspxr-xr-runtime: xrGetVulkanGraphicsDevice2KHR: the VkInstance was not made by xrCreateVulkanInstanceKHR");
+            eprintln!(
+                "graspxr-xr-runtime: xrGetVulkanGraphicsDevice2KHR: the VkInstance was not made by xrCreateVulkanInstanceKHR"
+            );
             return Err(xr::Result::ERROR_VALIDATION_FAILURE);
         };
         let vki = load_instance(gipa, raw);
         // SAFETY: a live instance with its functions loaded through the app's loader.
-        let devices = unsafe { vki.enumerate_physical_devices() }.map_err(|_| xr::Result::ERROR_RUNTIME_FAILURE)?;
+        let devices = unsafe { vki.enumerate_physical_devices() }
+            .map_err(|_| xr::Result::ERROR_RUNTIME_FAILURE)?;
         let best = devices
             .iter()
             .copied()
             // SAFETY: physical devices of this instance.
-            .max_by_key(|&d| device_rank(unsafe { vki.get_physical_device_properties(d) }.device_type))
+            .max_by_key(|&d| {
+                device_rank(unsafe { vki.get_physical_device_properties(d) }.device_type)
+            })
             .ok_or(xr::Result::ERROR_RUNTIME_FAILURE)?;
         inst.vk.phys_instance.insert(best.as_raw(), raw);
         *out = best.as_raw() as usize as xr::platform::VkPhysicalDevice;
@@ -167,7 +182,9 @@ pub(crate) extern "system" fn create_vulkan_device(
         }
         let phys = info.vulkan_physical_device as usize as u64;
         let Some(&raw_inst) = inst.vk.phys_instance.get(&phys) else {
-            eprintln!("graspxr-xr-runtime: xrCreateVulkanDeviceKHR: physical device not from xrGetVulkanGraphicsDevice2KHR");
+            eprintln!(
+                "graspxr-xr-runtime: xrCreateVulkanDeviceKHR: physical device not from xrGetVulkanGraphicsDevice2KHR"
+            );
             return Err(xr::Result::ERROR_VALIDATION_FAILURE);
         };
         let gipa = gipa_from_xr(info.pfn_get_instance_proc_addr)?;
@@ -204,7 +221,9 @@ impl SessionVk {
     pub(crate) fn new(ivk: &InstanceVk, b: &xr::GraphicsBindingVulkanKHR) -> XrResult<SessionVk> {
         let raw_inst = b.instance as usize as u64;
         let Some(&gipa) = ivk.gipa.get(&raw_inst) else {
-            eprintln!("graspxr-xr-runtime: xrCreateSession: the VkInstance was not made by xrCreateVulkanInstanceKHR");
+            eprintln!(
+                "graspxr-xr-runtime: xrCreateSession: the VkInstance was not made by xrCreateVulkanInstanceKHR"
+            );
             return Err(xr::Result::ERROR_GRAPHICS_DEVICE_INVALID);
         };
         if b.device.is_null() || b.physical_device.is_null() {
@@ -213,10 +232,17 @@ impl SessionVk {
         let instance = load_instance(gipa, raw_inst);
         let phys = vk::PhysicalDevice::from_raw(b.physical_device as usize as u64);
         // SAFETY: the app's live device; device functions come from its vkGetDeviceProcAddr.
-        let device = unsafe { ash::Device::load(instance.fp_v1_0(), vk::Device::from_raw(b.device as usize as u64)) };
+        let device = unsafe {
+            ash::Device::load(
+                instance.fp_v1_0(),
+                vk::Device::from_raw(b.device as usize as u64),
+            )
+        };
         // SAFETY: a physical device of this instance.
         let families = unsafe { instance.get_physical_device_queue_family_properties(phys) };
-        let fam = families.get(b.queue_family_index as usize).ok_or(xr::Result::ERROR_GRAPHICS_DEVICE_INVALID)?;
+        let fam = families
+            .get(b.queue_family_index as usize)
+            .ok_or(xr::Result::ERROR_GRAPHICS_DEVICE_INVALID)?;
         if b.queue_index >= fam.queue_count {
             return Err(xr::Result::ERROR_GRAPHICS_DEVICE_INVALID);
         }
@@ -226,14 +252,25 @@ impl SessionVk {
             .queue_family_index(b.queue_family_index)
             .flags(vk::CommandPoolCreateFlags::TRANSIENT);
         // SAFETY: valid create info on the app's device.
-        let pool = unsafe { device.create_command_pool(&pool_info, None) }.map_err(|_| xr::Result::ERROR_RUNTIME_FAILURE)?;
+        let pool = unsafe { device.create_command_pool(&pool_info, None) }
+            .map_err(|_| xr::Result::ERROR_RUNTIME_FAILURE)?;
         // SAFETY: a physical device of this instance.
         let mem_props = unsafe { instance.get_physical_device_memory_properties(phys) };
-        Ok(SessionVk { instance, device, phys, queue, pool, mem_props })
+        Ok(SessionVk {
+            instance,
+            device,
+            phys,
+            queue,
+            pool,
+            mem_props,
+        })
     }
 
     /// Records one command buffer, submits it to the app's queue and waits for it.
-    pub(crate) fn submit_and_wait(&self, record: impl FnOnce(&ash::Device, vk::CommandBuffer)) -> Result<(), vk::Result> {
+    pub(crate) fn submit_and_wait(
+        &self,
+        record: impl FnOnce(&ash::Device, vk::CommandBuffer),
+    ) -> Result<(), vk::Result> {
         let d = &self.device;
         let alloc = vk::CommandBufferAllocateInfo::default()
             .command_pool(self.pool)
@@ -244,7 +281,11 @@ impl SessionVk {
             let cb = d.allocate_command_buffers(&alloc)?[0];
             let fence = d.create_fence(&vk::FenceCreateInfo::default(), None)?;
             let done = (|| {
-                d.begin_command_buffer(cb, &vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT))?;
+                d.begin_command_buffer(
+                    cb,
+                    &vk::CommandBufferBeginInfo::default()
+                        .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+                )?;
                 record(d, cb);
                 d.end_command_buffer(cb)?;
                 let cbs = [cb];
@@ -259,18 +300,33 @@ impl SessionVk {
     }
 
     /// A memory type index allowed by `bits` with `want` properties (falls back to any allowed).
-    pub(crate) fn memory_type(&self, bits: u32, want: vk::MemoryPropertyFlags, strict: bool) -> Option<u32> {
+    pub(crate) fn memory_type(
+        &self,
+        bits: u32,
+        want: vk::MemoryPropertyFlags,
+        strict: bool,
+    ) -> Option<u32> {
         let n = self.mem_props.memory_type_count as usize;
         let ok = |i: usize| bits & (1 << i) != 0;
         (0..n)
             .find(|&i| ok(i) && self.mem_props.memory_types[i].property_flags.contains(want))
-            .or_else(|| if strict { None } else { (0..n).find(|&i| ok(i)) })
+            .or_else(|| {
+                if strict {
+                    None
+                } else {
+                    (0..n).find(|&i| ok(i))
+                }
+            })
             .map(|i| i as u32)
     }
 
     pub(crate) fn format_features(&self, f: vk::Format) -> vk::FormatFeatureFlags {
         // SAFETY: a physical device of this instance.
-        unsafe { self.instance.get_physical_device_format_properties(self.phys, f) }.optimal_tiling_features
+        unsafe {
+            self.instance
+                .get_physical_device_format_properties(self.phys, f)
+        }
+        .optimal_tiling_features
     }
 
     pub(crate) fn wait_idle(&self) {

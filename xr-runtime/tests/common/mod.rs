@@ -89,7 +89,10 @@ pub fn all_exts() -> xr::ExtensionSet {
 }
 
 pub fn create_instance(entry: &xr::Entry, exts: &xr::ExtensionSet) -> xr::Result<xr::Instance> {
-    let app = xr::ApplicationInfo { application_name: "graspxr-xr-runtime-test", ..Default::default() };
+    let app = xr::ApplicationInfo {
+        application_name: "graspxr-xr-runtime-test",
+        ..Default::default()
+    };
     entry.create_instance(&app, exts, &[], &())
 }
 
@@ -102,7 +105,9 @@ unsafe extern "system" fn vk_debug(
     if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::ERROR) {
         VK_ERRORS.fetch_add(1, Ordering::SeqCst);
         // SAFETY: the layer passes valid callback data.
-        let msg = unsafe { (*data).message_as_c_str() }.map(|m| m.to_string_lossy().into_owned()).unwrap_or_default();
+        let msg = unsafe { (*data).message_as_c_str() }
+            .map(|m| m.to_string_lossy().into_owned())
+            .unwrap_or_default();
         eprintln!("VULKAN VALIDATION ERROR: {msg}");
     }
     vk::FALSE
@@ -129,15 +134,22 @@ pub fn start(exts: &xr::ExtensionSet) -> App {
     VK_ERRORS.store(0, Ordering::SeqCst);
     let entry = entry();
     let instance = create_instance(&entry, exts).expect("xrCreateInstance");
-    let system = instance.system(xr::FormFactor::HEAD_MOUNTED_DISPLAY).unwrap();
-    let _req = instance.graphics_requirements::<xr::Vulkan>(system).unwrap();
+    let system = instance
+        .system(xr::FormFactor::HEAD_MOUNTED_DISPLAY)
+        .unwrap();
+    let _req = instance
+        .graphics_requirements::<xr::Vulkan>(system)
+        .unwrap();
     // SAFETY: the system Vulkan loader.
     let vk_entry = unsafe { ash::Entry::load() }.expect("libvulkan1");
     let app = vk::ApplicationInfo::default().api_version(vk::make_api_version(0, 1, 1, 0));
     let layers = [c"VK_LAYER_KHRONOS_validation".as_ptr()];
     let vexts = [ash::ext::debug_utils::NAME.as_ptr()];
     let mut dbg = vk::DebugUtilsMessengerCreateInfoEXT::default()
-        .message_severity(vk::DebugUtilsMessageSeverityFlagsEXT::ERROR | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING)
+        .message_severity(
+            vk::DebugUtilsMessageSeverityFlagsEXT::ERROR
+                | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING,
+        )
         .message_type(
             vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
                 | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
@@ -150,41 +162,74 @@ pub fn start(exts: &xr::ExtensionSet) -> App {
         .enabled_extension_names(&vexts)
         .push_next(&mut dbg);
     // SAFETY: ash's and openxr's vkGetInstanceProcAddr types have the same ABI.
-    let gipa = unsafe { std::mem::transmute::<vk::PFN_vkGetInstanceProcAddr, xr::sys::platform::VkGetInstanceProcAddr>(vk_entry.static_fn().get_instance_proc_addr) };
+    let gipa = unsafe {
+        std::mem::transmute::<vk::PFN_vkGetInstanceProcAddr, xr::sys::platform::VkGetInstanceProcAddr>(
+            vk_entry.static_fn().get_instance_proc_addr,
+        )
+    };
     // SAFETY: valid create info; the runtime calls vkCreateInstance with it.
-    let raw_inst = unsafe { instance.create_vulkan_instance(system, gipa, &ci as *const _ as *const c_void) }
-        .expect("xrCreateVulkanInstanceKHR")
-        .expect("vkCreateInstance");
+    let raw_inst =
+        unsafe { instance.create_vulkan_instance(system, gipa, &ci as *const _ as *const c_void) }
+            .expect("xrCreateVulkanInstanceKHR")
+            .expect("vkCreateInstance");
     // SAFETY: a live instance made through this entry's loader.
-    let vki = unsafe { ash::Instance::load(vk_entry.static_fn(), vk::Instance::from_raw(raw_inst as u64)) };
+    let vki = unsafe {
+        ash::Instance::load(
+            vk_entry.static_fn(),
+            vk::Instance::from_raw(raw_inst as u64),
+        )
+    };
     // The messenger in pNext covers instance creation; a real one covers the rest.
     let du = ash::ext::debug_utils::Instance::new(&vk_entry, &vki);
     let dbg2 = vk::DebugUtilsMessengerCreateInfoEXT::default()
-        .message_severity(vk::DebugUtilsMessageSeverityFlagsEXT::ERROR | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING)
-        .message_type(vk::DebugUtilsMessageTypeFlagsEXT::GENERAL | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION)
+        .message_severity(
+            vk::DebugUtilsMessageSeverityFlagsEXT::ERROR
+                | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING,
+        )
+        .message_type(
+            vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
+                | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION,
+        )
         .pfn_user_callback(Some(vk_debug));
     // SAFETY: valid create info.
     let _messenger = unsafe { du.create_debug_utils_messenger(&dbg2, None) }.unwrap();
     // SAFETY: raw handles from the runtime / this instance.
-    let phys = vk::PhysicalDevice::from_raw(unsafe { instance.vulkan_graphics_device(system, raw_inst) }.unwrap() as u64);
+    let phys = vk::PhysicalDevice::from_raw(
+        unsafe { instance.vulkan_graphics_device(system, raw_inst) }.unwrap() as u64,
+    );
     // SAFETY: a physical device of this instance.
     let family = unsafe { vki.get_physical_device_queue_family_properties(phys) }
         .iter()
         .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))
         .unwrap() as u32;
     let prio = [1.0];
-    let qci = [vk::DeviceQueueCreateInfo::default().queue_family_index(family).queue_priorities(&prio)];
+    let qci = [vk::DeviceQueueCreateInfo::default()
+        .queue_family_index(family)
+        .queue_priorities(&prio)];
     let dci = vk::DeviceCreateInfo::default().queue_create_infos(&qci);
     // SAFETY: valid create info; the runtime calls vkCreateDevice with it.
-    let raw_dev = unsafe { instance.create_vulkan_device(system, gipa, phys.as_raw() as _, &dci as *const _ as *const c_void) }
-        .expect("xrCreateVulkanDeviceKHR")
-        .expect("vkCreateDevice");
+    let raw_dev = unsafe {
+        instance.create_vulkan_device(
+            system,
+            gipa,
+            phys.as_raw() as _,
+            &dci as *const _ as *const c_void,
+        )
+    }
+    .expect("xrCreateVulkanDeviceKHR")
+    .expect("vkCreateDevice");
     // SAFETY: a live device of this instance.
     let device = unsafe { ash::Device::load(vki.fp_v1_0(), vk::Device::from_raw(raw_dev as u64)) };
     // SAFETY: family 0..n with one queue.
     let queue = unsafe { device.get_device_queue(family, 0) };
     // SAFETY: valid create info.
-    let pool = unsafe { device.create_command_pool(&vk::CommandPoolCreateInfo::default().queue_family_index(family), None) }.unwrap();
+    let pool = unsafe {
+        device.create_command_pool(
+            &vk::CommandPoolCreateInfo::default().queue_family_index(family),
+            None,
+        )
+    }
+    .unwrap();
     // SAFETY: the handles above are live and belong together.
     let (session, waiter, stream) = unsafe {
         instance.create_session::<xr::Vulkan>(
@@ -199,7 +244,21 @@ pub fn start(exts: &xr::ExtensionSet) -> App {
         )
     }
     .expect("xrCreateSession");
-    App { entry, instance, system, vk_entry, vki, phys, device, queue, family, pool, session, waiter, stream }
+    App {
+        entry,
+        instance,
+        system,
+        vk_entry,
+        vki,
+        phys,
+        device,
+        queue,
+        family,
+        pool,
+        session,
+        waiter,
+        stream,
+    }
 }
 
 impl App {
@@ -209,13 +268,25 @@ impl App {
         // SAFETY: our own pool/queue, used on this thread only.
         unsafe {
             let cb = d
-                .allocate_command_buffers(&vk::CommandBufferAllocateInfo::default().command_pool(self.pool).command_buffer_count(1))
+                .allocate_command_buffers(
+                    &vk::CommandBufferAllocateInfo::default()
+                        .command_pool(self.pool)
+                        .command_buffer_count(1),
+                )
                 .unwrap()[0];
-            d.begin_command_buffer(cb, &vk::CommandBufferBeginInfo::default()).unwrap();
+            d.begin_command_buffer(cb, &vk::CommandBufferBeginInfo::default())
+                .unwrap();
             record(cb);
             d.end_command_buffer(cb).unwrap();
-            let f = d.create_fence(&vk::FenceCreateInfo::default(), None).unwrap();
-            d.queue_submit(self.queue, &[vk::SubmitInfo::default().command_buffers(&[cb])], f).unwrap();
+            let f = d
+                .create_fence(&vk::FenceCreateInfo::default(), None)
+                .unwrap();
+            d.queue_submit(
+                self.queue,
+                &[vk::SubmitInfo::default().command_buffers(&[cb])],
+                f,
+            )
+            .unwrap();
             d.wait_for_fences(&[f], true, u64::MAX).unwrap();
             d.destroy_fence(f, None);
             d.free_command_buffers(self.pool, &[cb]);
@@ -224,10 +295,31 @@ impl App {
 
     /// Clears one array layer of a swapchain image (colour or depth), keeping the
     /// XR_KHR_vulkan_enable2 layout (attachment-optimal) before and after.
-    pub fn clear(&self, image: vk::Image, depth: bool, layer: u32, colour: [f32; 4], depth_value: f32) {
-        let aspect = if depth { vk::ImageAspectFlags::DEPTH } else { vk::ImageAspectFlags::COLOR };
-        let rest = if depth { vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL } else { vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL };
-        let range = vk::ImageSubresourceRange { aspect_mask: aspect, base_mip_level: 0, level_count: 1, base_array_layer: layer, layer_count: 1 };
+    pub fn clear(
+        &self,
+        image: vk::Image,
+        depth: bool,
+        layer: u32,
+        colour: [f32; 4],
+        depth_value: f32,
+    ) {
+        let aspect = if depth {
+            vk::ImageAspectFlags::DEPTH
+        } else {
+            vk::ImageAspectFlags::COLOR
+        };
+        let rest = if depth {
+            vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL
+        } else {
+            vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL
+        };
+        let range = vk::ImageSubresourceRange {
+            aspect_mask: aspect,
+            base_mip_level: 0,
+            level_count: 1,
+            base_array_layer: layer,
+            layer_count: 1,
+        };
         let b = |old, new, src, dst| {
             vk::ImageMemoryBarrier::default()
                 .old_layout(old)
@@ -250,14 +342,22 @@ impl App {
                     vk::DependencyFlags::empty(),
                     &[],
                     &[],
-                    &[b(rest, vk::ImageLayout::TRANSFER_DST_OPTIMAL, vk::AccessFlags::MEMORY_WRITE, vk::AccessFlags::TRANSFER_WRITE)],
+                    &[b(
+                        rest,
+                        vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                        vk::AccessFlags::MEMORY_WRITE,
+                        vk::AccessFlags::TRANSFER_WRITE,
+                    )],
                 );
                 if depth {
                     d.cmd_clear_depth_stencil_image(
                         cb,
                         image,
                         vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                        &vk::ClearDepthStencilValue { depth: depth_value, stencil: 0 },
+                        &vk::ClearDepthStencilValue {
+                            depth: depth_value,
+                            stencil: 0,
+                        },
                         &[range],
                     );
                 } else {
@@ -276,7 +376,12 @@ impl App {
                     vk::DependencyFlags::empty(),
                     &[],
                     &[],
-                    &[b(vk::ImageLayout::TRANSFER_DST_OPTIMAL, rest, vk::AccessFlags::TRANSFER_WRITE, vk::AccessFlags::MEMORY_READ)],
+                    &[b(
+                        vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                        rest,
+                        vk::AccessFlags::TRANSFER_WRITE,
+                        vk::AccessFlags::MEMORY_READ,
+                    )],
                 );
             }
         });
@@ -316,6 +421,8 @@ pub fn events(out: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(out.join("events.jsonl"))
         .unwrap_or_default()
         .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("bad events.jsonl line {l:?}: {e}")))
+        .map(|l| {
+            serde_json::from_str(l).unwrap_or_else(|e| panic!("bad events.jsonl line {l:?}: {e}"))
+        })
         .collect()
 }
