@@ -6,4 +6,7 @@ cd "$(dirname "$0")/.."
 graspxr_ensure_rust
 graspxr_install_packages "${GRASPXR_BUILD_PACKAGES[@]}" "${GRASPXR_TEST_PACKAGES[@]}"
 graspxr_install_gltf_validator
-cargo test --locked "$@"
+# The headset tests load the headless OpenXR runtime (xr-runtime/) through the Khronos
+# loader from target/debug/: `cargo test` alone would only refresh its copy in deps/.
+cargo build --locked -p graspxr-xr-runtime
+cargo test --locked --workspace "$@"

@@ -24,3 +24,4 @@ pub mod rt;
 pub mod sim;
 pub mod take;
 pub mod ui;
+pub mod xr;

@@ -35,8 +35,8 @@ enum Command {
     /// Colocate a haptic device with the tracked space: record ≥ 4 point pairs (device tip and
     /// tracked controller at the same spots), fit the rigid transform, save it for `run`.
     Calibrate(CalibrateArgs),
-    /// Live manipulation: the scene on the real-time loop in a desktop window (mouse or
-    /// scripted device) with the shaping panel.
+    /// Live manipulation: the scene on the real-time loop, in the headset when an OpenXR
+    /// runtime answers, else in a desktop window, with the shaping panel.
     Run(RunArgs),
 }
 
@@ -62,19 +62,28 @@ struct CalibrateArgs {
 
 #[derive(Args)]
 struct RunArgs {
-    /// Open the desktop window (the only live mode of this build; the headset mode is next).
-    #[arg(long)]
+    /// Open the desktop window even when a headset is there.
+    #[arg(long, conflicts_with = "headset")]
     desktop: bool,
+    /// Insist on the headset: fail (with the reason) instead of opening the desktop window.
+    #[arg(long)]
+    headset: bool,
+    /// Headset: per-eye image size, WxH (default: the runtime's recommendation).
+    #[arg(long, value_name = "WxH")]
+    eye_size: Option<String>,
     /// Scene file (default: assets/scenes/lift-block.toml).
     #[arg(long, value_name = "PATH")]
     scene: Option<PathBuf>,
     /// Hand morphology (default: the scene's first).
     #[arg(long, value_name = "NAME")]
     hand: Option<String>,
-    /// Where the fingertips come from: `mouse` (mouse + keyboard) or `scripted` (the scene's
-    /// task played by the simulated operator).
-    #[arg(long, default_value = "mouse")]
-    device: String,
+    /// Where the fingertips come from: `mouse` (mouse + keyboard, desktop), `scripted` (the
+    /// scene's task played by the simulated operator, a stand-in for a haptic arm),
+    /// `xr-hands` (tracked thumb and index tips) or `xr-controllers` (right controller, the
+    /// trigger closes the pinch). Default: xr-hands in the headset (xr-controllers without
+    /// hand tracking), mouse on the desktop.
+    #[arg(long)]
+    device: Option<String>,
     /// Real-time loop rate, Hz.
     #[arg(long, default_value_t = 1500.0)]
     rate: f64,
@@ -292,51 +301,130 @@ fn run(cli: Cli) -> Result<()> {
 
 fn run_live(args: RunArgs) -> Result<()> {
     use graspxr::app::desktop::window::{DesktopOptions, run};
+    use graspxr::app::headset::{self, HeadsetDevice, HeadsetOptions};
     use graspxr::app::live::{LiveDevice, LiveOptions};
-    if !args.desktop {
-        eprintln!("graspxr run: desktop window (the headset mode is not in this build yet)");
-    }
-    let (w, h) = parse_size(&args.size)?;
-    let device = match args.device.as_str() {
-        "mouse" => LiveDevice::Mouse,
-        "scripted" => LiveDevice::Scripted,
-        other => anyhow::bail!("--device {other}: use `mouse` or `scripted`"),
-    };
-    let calibration = match (&args.calibration, args.no_calibration, device) {
-        (Some(path), _, _) => Some(path.clone()),
-        (None, false, LiveDevice::Scripted) => graspxr::app::calibrate::default_path()
-            .filter(|p| p.is_file())
-            .inspect(|p| {
+    let device = args.device.as_deref();
+    let wants_xr_device = matches!(device, Some("xr-hands" | "xr-controllers"));
+    // Which display, and why, in one line.
+    let system = if args.desktop {
+        if wants_xr_device {
+            anyhow::bail!(
+                "--device {} needs the headset; drop --desktop",
+                device.unwrap_or("")
+            );
+        }
+        eprintln!("graspxr run: desktop window (--desktop)");
+        None
+    } else {
+        match headset::probe(&[]) {
+            Ok(system) => {
                 eprintln!(
-                    "graspxr run: applying the calibration {} (--no-calibration to skip)",
-                    p.display()
-                )
-            }),
-        _ => None,
-    };
-    let display = match args.display.as_str() {
-        "mono" => graspxr::ui::DisplayMode::Mono,
-        "sbs" | "side-by-side" => graspxr::ui::DisplayMode::SideBySide,
-        "anaglyph" => graspxr::ui::DisplayMode::Anaglyph,
-        other => anyhow::bail!("--display {other}: use mono, sbs or anaglyph"),
+                    "graspxr run: headset ({} on {})",
+                    system.system_name, system.runtime_name
+                );
+                Some(system)
+            }
+            Err(e) if args.headset || wants_xr_device => {
+                return Err(anyhow::anyhow!("no headset: {e}"));
+            }
+            Err(e) => {
+                eprintln!("graspxr run: desktop window, because {e}");
+                None
+            }
+        }
     };
     let hand = args
         .hand
         .as_deref()
         .map(|h| h.parse().map_err(|e| anyhow::anyhow!("--hand {h}: {e}")))
         .transpose()?;
+    let live_device = match device {
+        None | Some("mouse") if system.is_none() => LiveDevice::Mouse,
+        Some("mouse") => anyhow::bail!("--device mouse is for the desktop window; add --desktop"),
+        None | Some("scripted" | "xr-hands" | "xr-controllers") => LiveDevice::Scripted,
+        Some(other) => {
+            anyhow::bail!("--device {other}: use mouse, scripted, xr-hands or xr-controllers")
+        }
+    };
+    // A haptic arm (the scripted operator stands in for one) is placed by the colocation
+    // calibration: the one named, else the saved one.
+    let calibration = match (&args.calibration, args.no_calibration, live_device) {
+        (Some(path), _, _) => Some(path.clone()),
+        (None, false, LiveDevice::Scripted) if !wants_xr_device => {
+            graspxr::app::calibrate::default_path()
+                .filter(|p| p.is_file())
+                .inspect(|p| {
+                    eprintln!(
+                        "graspxr run: applying the calibration {} (--no-calibration to skip)",
+                        p.display()
+                    )
+                })
+        }
+        _ => None,
+    };
+    let live = LiveOptions {
+        scene: args
+            .scene
+            .unwrap_or_else(|| shipped_scene("lift-block.toml")),
+        hand,
+        device: live_device,
+        rate_hz: args.rate,
+        takes_dir: args.takes,
+        realtime_priority: true,
+        calibration,
+    };
+    if let Some(system) = system {
+        let hmd_device = match device {
+            Some("scripted") => HeadsetDevice::Arm,
+            Some("xr-controllers") => HeadsetDevice::Controllers,
+            Some("xr-hands") => HeadsetDevice::Hands,
+            _ if system.hand_tracking => HeadsetDevice::Hands,
+            _ => HeadsetDevice::Controllers,
+        };
+        let eye_size = args.eye_size.as_deref().map(parse_size).transpose()?;
+        let opts = HeadsetOptions {
+            live,
+            device: hmd_device,
+            world_from_stage: graspxr::app::calibrate::default_stage_to_world(),
+            panel: Default::default(),
+            eye_size,
+            exit_after_frames: args.exit_after_frames,
+            report: args.report,
+            api_layers: Vec::new(),
+        };
+        let r = headset::run(system, opts)?;
+        let v = r
+            .validation
+            .as_ref()
+            .map(|v| {
+                format!(
+                    ", Vulkan validation {} errors / {} warnings",
+                    v.errors, v.warnings
+                )
+            })
+            .unwrap_or_default();
+        eprintln!(
+            "{} frames ({} shown) in {:.1} s on {} with {}; session ended by the {}{v}, OpenXR messages {} errors / {} warnings",
+            r.frames,
+            r.rendered_frames,
+            r.seconds,
+            r.gpu,
+            r.device,
+            r.exit,
+            r.xr_messages.errors,
+            r.xr_messages.warnings
+        );
+        return Ok(());
+    }
+    let (w, h) = parse_size(&args.size)?;
+    let display = match args.display.as_str() {
+        "mono" => graspxr::ui::DisplayMode::Mono,
+        "sbs" | "side-by-side" => graspxr::ui::DisplayMode::SideBySide,
+        "anaglyph" => graspxr::ui::DisplayMode::Anaglyph,
+        other => anyhow::bail!("--display {other}: use mono, sbs or anaglyph"),
+    };
     let opts = DesktopOptions {
-        live: LiveOptions {
-            scene: args
-                .scene
-                .unwrap_or_else(|| shipped_scene("lift-block.toml")),
-            hand,
-            device,
-            rate_hz: args.rate,
-            takes_dir: args.takes,
-            realtime_priority: true,
-            calibration,
-        },
+        live,
         display,
         fullscreen: args.fullscreen,
         size: (w, h),
@@ -375,13 +463,33 @@ fn calibrate(args: CalibrateArgs) -> Result<()> {
             calibrate::MIN_PAIRS
         );
     }
-    let Some(pairs) = args.pairs else {
-        anyhow::bail!(
-            "live calibration needs an OpenXR runtime for the tracked controller, which this build \
-             does not drive yet; record the pairs and pass --pairs FILE.csv"
-        );
+    let cal = match args.pairs {
+        Some(pairs) => calibrate::solve(&calibrate::read_pairs_csv(&pairs)?, &args.device)?,
+        None => {
+            // Live: the right controller through OpenXR is the reference, the haptic device
+            // is read at every frame; the trigger records a pair.
+            let system = graspxr::app::headset::probe(&[]).map_err(|e| {
+                anyhow::anyhow!(
+                    "live calibration needs the tracked controller: {e}; or record the pairs and pass --pairs FILE.csv"
+                )
+            })?;
+            eprintln!(
+                "graspxr calibrate: {} points with the right controller ({} on {})",
+                args.points, system.system_name, system.runtime_name
+            );
+            let mut tracked = graspxr::xr::tracked::XrTrackedController::open(system)?;
+            let opts = calibrate::CalibrateOptions {
+                device: args.device.clone(),
+                device_script: args.device_script.clone(),
+                points: args.points,
+                out: out.clone(),
+                progress: true,
+            };
+            let cal = calibrate::run_live(&opts, &mut tracked);
+            tracked.close();
+            cal?
+        }
     };
-    let cal = calibrate::solve(&calibrate::read_pairs_csv(&pairs)?, &args.device)?;
     cal.save(&out)?;
     println!("{}", cal.report_line(&out));
     if let Some(w) = cal.warning() {

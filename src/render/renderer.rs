@@ -506,7 +506,11 @@ impl Renderer {
                 d.image,
                 vk::ImageAspectFlags::DEPTH,
                 d.layers,
-                (L::UNDEFINED, S::ALL_COMMANDS, A::MEMORY_READ | A::MEMORY_WRITE),
+                (
+                    L::UNDEFINED,
+                    S::ALL_COMMANDS,
+                    A::MEMORY_READ | A::MEMORY_WRITE,
+                ),
                 // Resolves run in COLOR_ATTACHMENT_OUTPUT with colour-attachment access, depth
                 // ones too (Vulkan spec, "Render pass load/store/resolve").
                 (

@@ -50,8 +50,11 @@ fn shaping(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
                 let mut deg = f.phi.to_degrees();
                 let edited = ui
                     .add(
+                        // Shown to whole degrees but never rounded: a step or fixed decimals
+                        // make egui round the value on the first frame and report that as an
+                        // edit (a spurious SetShape nudging θ).
                         Slider::new(&mut deg, 0.0..=360.0)
-                            .step_by(1.0)
+                            .custom_formatter(|v, _| format!("{v:.0}"))
                             .text(format!("φ {name} (°)")),
                     )
                     .changed();

@@ -1,0 +1,212 @@
+//! Scripted headset input through the real OpenXR path: tracked fingertips grasp and lift
+//! the block, the controller vibrates only in contact, and the panel quad takes a click.
+
+mod xr_common;
+use glam::{DQuat, DVec3};
+use graspxr::xr::panel_quad::PanelQuad;
+use xr_common::*;
+
+const DISPLAY: &str = r#"
+[display]
+width = 160
+height = 160
+rate_hz = 90.0
+fov_deg = 90.0
+ipd_m = 0.063
+pace = "realtime"
+"#;
+
+/// block-100g of lift-block.toml sits at world (−0.08, 0.025, 0), 5 cm wide.
+const BLOCK: [f64; 3] = [-0.08, 0.025, 0.0];
+
+fn rise(run: &Run, object: &str) -> f64 {
+    run.report["object_rise_m"]
+        .as_array()
+        .expect("object_rise_m")
+        .iter()
+        .find(|o| o[0] == object)
+        .and_then(|o| o[1].as_f64())
+        .unwrap_or_else(|| panic!("no {object} in {}", run.report))
+}
+
+#[test]
+fn tracked_thumb_and_index_tips_grasp_and_lift_the_block() {
+    let c = stage(BLOCK);
+    // Open either side of the block, close 7 mm into it, lift 12 cm, hold.
+    let key = |t: f64, half: f64, up: f64| {
+        let thumb = [c[0] - half, c[1] + up, c[2]];
+        let index = [c[0] + half, c[1] + up, c[2]];
+        let wrist = [c[0], c[1] + up + 0.04, c[2] + 0.09];
+        format!(
+            "[[hands.right]]\nt = {t}\nwrist = {}\nthumb_tip = {}\nindex_tip = {}\ntracked = true\n",
+            v3(wrist),
+            v3(thumb),
+            v3(index)
+        )
+    };
+    let mut script = format!("{DISPLAY}\n[session]\nexit_request_at = 4.6\n");
+    for (t, half, up) in [
+        (0.0, 0.06, 0.0),
+        (0.8, 0.06, 0.0),
+        (1.5, 0.018, 0.0),
+        (2.0, 0.018, 0.0),
+        (3.0, 0.018, 0.12),
+        (4.6, 0.018, 0.12),
+    ] {
+        script.push_str(&key(t, half, up));
+    }
+    let run = run_headset(
+        "xr-hands-lift",
+        &script,
+        &["--device", "xr-hands", "--hand", "pinch"],
+    );
+    assert_eq!(run.report["device"], "xr-hands");
+    assert_eq!(run.report["hand_tracking"], true);
+    let lifted = rise(&run, "block-100g");
+    assert!(
+        lifted > 0.08,
+        "the block rose {lifted:.3} m (fingers lifted 0.12 m)\n{}",
+        run.report
+    );
+    // The other block was not disturbed.
+    assert!(rise(&run, "block-300g").abs() < 0.005);
+    assert!(run.validation_errors().is_empty(), "{}", run.text);
+}
+
+#[test]
+fn the_controller_vibrates_only_while_a_finger_is_in_contact() {
+    let c = stage(BLOCK);
+    // The pinch centre is 5 cm ahead (−Z) of the grip: put it on the block's centre.
+    let grip = [c[0], c[1], c[2] + 0.05];
+    let mut script = format!("{DISPLAY}\n[session]\nexit_request_at = 3.8\n");
+    for (t, trigger) in [
+        (0.0, 0.0),
+        (1.0, 0.0),
+        (1.5, 0.7),
+        (2.5, 0.7),
+        (3.0, 0.0),
+        (3.8, 0.0),
+    ] {
+        script.push_str(&format!(
+            "[[controllers.right]]\nt = {t}\ngrip = {}\ntrigger = {trigger}\n",
+            v3(grip)
+        ));
+    }
+    let run = run_headset(
+        "xr-vibration",
+        &script,
+        &["--device", "xr-controllers", "--hand", "pinch"],
+    );
+    let contact: Vec<u64> = run.report["contact_frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|f| f.as_u64())
+        .collect();
+    assert!(contact.len() > 20, "{} frames in contact", contact.len());
+    let events = run.events();
+    let haptic: Vec<u64> = events
+        .iter()
+        .filter(|e| e["event"] == "haptic" && e["hand"] == "right")
+        .filter_map(|e| e["frame"].as_u64())
+        .collect();
+    assert!(haptic.len() > 10, "{} vibration requests", haptic.len());
+    // Every request falls on (or one frame beside) a frame with a finger in contact.
+    let near_contact = |f: u64| contact.iter().any(|&c| c.abs_diff(f) <= 1);
+    let stray: Vec<u64> = haptic
+        .iter()
+        .copied()
+        .filter(|&f| !near_contact(f))
+        .collect();
+    assert!(
+        stray.is_empty(),
+        "vibration without contact at frames {stray:?}"
+    );
+    // Amplitudes are in (0, 1], and it is stopped once the fingers open.
+    for e in events.iter().filter(|e| e["event"] == "haptic") {
+        let a = e["amplitude"].as_f64().unwrap();
+        assert!(a > 0.0 && a <= 1.0, "{e}");
+    }
+    let last_contact = *contact.last().unwrap();
+    assert!(
+        events
+            .iter()
+            .any(|e| e["event"] == "haptic_stop" && e["frame"].as_u64().unwrap() >= last_contact),
+        "no haptic_stop after the last contact (frame {last_contact})"
+    );
+    assert!(run.validation_errors().is_empty(), "{}", run.text);
+}
+
+/// The aim pose at `from` pointing its −Z at `target`, as script text.
+fn aim_at(from: DVec3, target: DVec3) -> (String, String) {
+    let q = DQuat::from_rotation_arc(DVec3::NEG_Z, (target - from).normalize());
+    (
+        v3(from.to_array()),
+        format!("[{:.6}, {:.6}, {:.6}, {:.6}]", q.x, q.y, q.z, q.w),
+    )
+}
+
+#[test]
+fn the_panel_quad_responds_to_a_scripted_pointer_click() {
+    // First learn where the panel's controls are (the report lists them in panel pixels).
+    let probe = run_headset(
+        "xr-panel-probe",
+        DISPLAY,
+        &["--device", "xr-controllers", "--exit-after-frames", "5"],
+    );
+    let widgets = probe.report["widgets"].as_array().expect("widgets").clone();
+    let rect = |label: &str| -> Option<[f32; 4]> {
+        widgets.iter().find(|w| w[0] == label).map(|w| {
+            let r = &w[1];
+            [0, 1, 2, 3].map(|i| r[i].as_f64().unwrap() as f32)
+        })
+    };
+    // The thumb's σ slider (first on the panel): a click a tenth along its track sets σ
+    // near the low end of its 0.05–1.5 range.
+    let [x0, y0, _x1, y1] = rect("σ thumb").expect("the σ thumb slider is listed");
+    let panel = PanelQuad::default();
+    assert!(
+        y1 < panel.pixels[1] as f32,
+        "the slider is below the fold: {y0}..{y1}"
+    );
+    let target = panel.point_at_pixel([x0 + 20.0, (y0 + y1) / 2.0]);
+    let from = DVec3::new(0.05, 1.15, 0.1);
+    let (pos, rot) = aim_at(from, target);
+    let mut script = format!("{DISPLAY}\n[session]\nexit_request_at = 2.2\n");
+    for (t, trigger) in [
+        (0.0, 0.0),
+        (0.99, 0.0),
+        (1.0, 1.0),
+        (1.3, 1.0),
+        (1.31, 0.0),
+        (2.2, 0.0),
+    ] {
+        script.push_str(&format!(
+            "[[controllers.right]]\nt = {t}\ngrip = {pos}\ngrip_orientation = {rot}\naim = {pos}\naim_orientation = {rot}\ntrigger = {trigger}\n"
+        ));
+    }
+    let run = run_headset("xr-panel-click", &script, &["--device", "xr-controllers"]);
+    let actions: Vec<String> = run.report["ui_actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a.as_str().unwrap_or("").to_string())
+        .collect();
+    assert!(
+        actions.iter().any(|a| a.starts_with("SetShape")),
+        "the click set no shape: {actions:?}"
+    );
+    let sigma = run.report["theta_sigma"][0].as_f64().unwrap();
+    let before = probe.report["theta_sigma"][0].as_f64().unwrap();
+    assert!((before - 0.5).abs() < 1e-9, "σ thumb started at {before}");
+    assert!(
+        sigma < 0.35,
+        "σ thumb {sigma} after a click near the low end"
+    );
+    // The other fingers' σ are untouched.
+    for f in 1..run.report["theta_sigma"].as_array().unwrap().len() {
+        assert_eq!(run.report["theta_sigma"][f], probe.report["theta_sigma"][f]);
+    }
+    // Nothing is clicked without the trigger: the probe run saw no actions.
+    assert_eq!(probe.report["ui_actions"], serde_json::json!([]));
+}
