@@ -549,6 +549,19 @@ pub fn run(system: XrSystem, opts: HeadsetOptions) -> Result<HeadsetReport, Head
     };
     if let Err(e) = &result {
         log::error!("headset: {e}");
+        // An error is an ending too: ask the runtime to stop and walk the session down
+        // (empty frames keep it advancing), so the headset returns to its home cleanly.
+        if loop_state.lifecycle.request_exit(ExitReason::Error) == Step::RequestExit
+            && session.request_exit().is_ok()
+        {
+            wind_down(
+                &system,
+                &session,
+                &mut waiter,
+                &mut stream,
+                &mut loop_state.lifecycle,
+            );
+        }
     }
     // Stop any vibration before leaving; the loop's device zeroes itself on drop.
     for i in 0..2 {
@@ -598,6 +611,41 @@ pub fn run(system: XrSystem, opts: HeadsetOptions) -> Result<HeadsetReport, Head
         })?;
     }
     result.map(|_| report)
+}
+
+/// Runs empty frames and follows the state machine until the session has ended (bounded:
+/// a runtime that never answers must not hang the app).
+fn wind_down(
+    system: &XrSystem,
+    session: &xr::Session<xr::Vulkan>,
+    waiter: &mut xr::FrameWaiter,
+    stream: &mut xr::FrameStream<xr::Vulkan>,
+    lifecycle: &mut Lifecycle,
+) {
+    let mut events = xr::EventDataBuffer::new();
+    let deadline = Instant::now() + std::time::Duration::from_secs(3);
+    while lifecycle.finished().is_none() && Instant::now() < deadline {
+        while let Ok(Some(event)) = system.instance.poll_event(&mut events) {
+            if let xr::Event::SessionStateChanged(e) = event
+                && lifecycle.on_state(Phase::from_xr(e.state())) == Step::End
+            {
+                let _ = session.end();
+            }
+        }
+        if lifecycle.running() {
+            if let Ok(state) = waiter.wait()
+                && stream.begin().is_ok()
+            {
+                let _ = stream.end(
+                    state.predicted_display_time,
+                    xr::EnvironmentBlendMode::OPAQUE,
+                    &[],
+                );
+            }
+        } else {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+    }
 }
 
 fn pose_array(p: &Pose) -> [f64; 7] {

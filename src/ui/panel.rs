@@ -48,16 +48,16 @@ fn shaping(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
                 // φ is edited in degrees; write back only a real edit, so the display's
                 // rounding never nudges θ by an ulp (and never emits a spurious SetShape).
                 let mut deg = f.phi.to_degrees();
-                let edited = ui
-                    .add(
-                        // Shown to whole degrees but never rounded: a step or fixed decimals
-                        // make egui round the value on the first frame and report that as an
-                        // edit (a spurious SetShape nudging θ).
-                        Slider::new(&mut deg, 0.0..=360.0)
-                            .custom_formatter(|v, _| format!("{v:.0}"))
-                            .text(format!("φ {name} (°)")),
-                    )
-                    .changed();
+                let r = ui.add(
+                    Slider::new(&mut deg, 0.0..=360.0)
+                        .step_by(1.0)
+                        .text(format!("φ {name} (°)")),
+                );
+                // A step makes egui snap the shown value to whole degrees on any frame and
+                // report that as a change; only a change the user made (pointer on it, or
+                // keyboard focus) is an edit, or the first frame would round θ_d's φ.
+                let touched = r.is_pointer_button_down_on() || r.has_focus() || r.dragged();
+                let edited = r.changed() && touched;
                 if edited && (deg - f.phi.to_degrees()).abs() > 1e-9 {
                     f.phi = deg.to_radians();
                 }

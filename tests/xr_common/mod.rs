@@ -5,19 +5,24 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-/// The runtime library next to the binary under test (target/<profile>/).
+/// The runtime library next to the binary under test (target/<profile>/, from `cargo build
+/// -p graspxr-xr-runtime`), or its copy in deps/ (from `cargo test --workspace`), whichever
+/// is newer: a stale runtime must not be tested.
 pub fn runtime_library() -> PathBuf {
     let bin = PathBuf::from(env!("CARGO_BIN_EXE_graspxr"));
-    let lib = bin
-        .parent()
-        .expect("target dir")
-        .join("libgraspxr_xr_runtime.so");
-    assert!(
-        lib.exists(),
-        "{} is missing: build the headless runtime first (cargo build -p graspxr-xr-runtime; scripts/test.sh does)",
-        lib.display()
-    );
-    lib
+    let dir = bin.parent().expect("target dir");
+    let name = "libgraspxr_xr_runtime.so";
+    let newest = [dir.join(name), dir.join("deps").join(name)]
+        .into_iter()
+        .filter_map(|p| Some((std::fs::metadata(&p).ok()?.modified().ok()?, p)))
+        .max_by_key(|(t, _)| *t)
+        .map(|(_, p)| p);
+    newest.unwrap_or_else(|| {
+        panic!(
+            "{} is missing: build the headless runtime first (cargo build -p graspxr-xr-runtime; scripts/test.sh does)",
+            dir.join(name).display()
+        )
+    })
 }
 
 /// A scratch folder for one test, emptied first.
