@@ -21,7 +21,7 @@ struct Frame {
 struct Draw {
     model: mat4x4<f32>,
     base_colour: vec4<f32>,
-    // x metallic, y roughness, z tint amount, w unused
+    // x metallic, y roughness, z tint amount, w first joint matrix of a skinned draw
     params: vec4<f32>,
 }
 
@@ -43,6 +43,13 @@ struct Varyings {
 }
 
 const PI: f32 = 3.14159265;
+
+// Linear blend skinning (4 influences, glTF) with this draw's joint matrices, which start at
+// joints[params.w] (one block of MAX_JOINTS per hand drawn in the frame).
+fn skin_matrix(j: vec4<u32>, w: vec4<f32>) -> mat4x4<f32> {
+    let b = u32(draw.params.w + 0.5);
+    return joints[b + j.x] * w.x + joints[b + j.y] * w.y + joints[b + j.z] * w.z + joints[b + j.w] * w.w;
+}
 
 fn shadow_factor(world: vec3<f32>, n: vec3<f32>) -> f32 {
     if frame.light_dir.w < 0.5 {

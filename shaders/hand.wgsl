@@ -1,9 +1,7 @@
 // GPU-skinned hand (render::hand_pass): linear blend skinning with 4 influences per vertex
-// (glTF), joint matrices = joint world · inverse bind, in the `joints` storage buffer.
-
-fn skin(j: vec4<u32>, w: vec4<f32>) -> mat4x4<f32> {
-    return joints[j.x] * w.x + joints[j.y] * w.y + joints[j.z] * w.z + joints[j.w] * w.w;
-}
+// (glTF), joint matrices = joint world · inverse bind, in the `joints` storage buffer (one
+// block per hand of the frame; the draw's block starts at params.w). Translucent hands (the
+// ghost) use the same shader with alpha < 1 in base_colour.
 
 @vertex
 fn vs_main(
@@ -13,7 +11,7 @@ fn vs_main(
     @location(2) joint: vec4<u32>,
     @location(3) weight: vec4<f32>,
 ) -> Varyings {
-    let m = skin(joint, weight);
+    let m = skin_matrix(joint, weight);
     let world = m * vec4<f32>(position, 1.0);
     var out: Varyings;
     out.clip = frame.views[view].view_proj * world;

@@ -11,6 +11,6 @@ fn vs_skinned(
     @location(2) joint: vec4<u32>,
     @location(3) weight: vec4<f32>,
 ) -> @builtin(position) vec4<f32> {
-    let m = joints[joint.x] * weight.x + joints[joint.y] * weight.y + joints[joint.z] * weight.z + joints[joint.w] * weight.w;
+    let m = skin_matrix(joint, weight);
     return frame.light_view_proj * m * vec4<f32>(position, 1.0);
 }

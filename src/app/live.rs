@@ -2,8 +2,8 @@
 //! scripted operator as a demo), the panel's model, shaping samples and their GPR models,
 //! recording, and review of takes. Window-agnostic: the desktop window (and later the
 //! headset) calls [`LiveSession::pump`] once per displayed frame, hands the panel's actions
-//! to [`LiveSession::apply`], and draws [`LiveSession::display_record`] with
-//! [`LiveSession::hand_pose`].
+//! to [`LiveSession::apply`], and fills its frame with [`LiveSession::build_frame`]: the live
+//! snapshot, or the reviewed take A with its ghost reference hand, or A and B side by side.
 //!
 //! Threads (DESIGN §1): the real-time thread owns device, pipeline and world; this side only
 //! reads snapshots and statistics, sends commands, and drops the models the loop retires. The
@@ -22,13 +22,15 @@ use crate::grasp::adapt::{FitJob, Gpr, SampleSet, spawn_fit, take_sample};
 use crate::grasp::shape::Morphology;
 use crate::hand::{HandPose, HandRig, IkSolver, WristMode};
 use crate::record::TickRecord;
+use crate::render::frame::HandPosers;
+use crate::render::{FrameDesc, Layers, SceneBinding};
 use crate::rt::runner::{self, Command, RtConfig, RtHandle};
 use crate::rt::stats::LoopStats;
 use crate::rt::tick::{Tick, TickConfig};
 use crate::sim::{Scene, World};
 use crate::take::format::{Take, TakeWriter};
 use crate::take::{TakeError, TakeHeader};
-use crate::ui::{LoopStatus, ReplayState, SampleRow, UiAction, UiModel};
+use crate::ui::{CompareView, LoopStatus, ReplayState, SampleRow, UiAction, UiModel};
 
 /// Where the live fingertips come from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -136,10 +138,58 @@ impl Drop for RecordRelay {
     }
 }
 
-/// A take opened for review.
+/// A take opened for review (A), or compared with it (B).
 struct Review {
     take: Take,
     index: usize,
+}
+
+impl Review {
+    fn open(path: &Path) -> Result<Self, String> {
+        let take = Take::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        if take.frames.is_empty() {
+            return Err(format!("{}: the take has no frames", path.display()));
+        }
+        Ok(Self { take, index: 0 })
+    }
+
+    fn duration_s(&self) -> f64 {
+        match (self.take.frames.first(), self.take.frames.last()) {
+            (Some(a), Some(b)) => b.time_s - a.time_s,
+            _ => 0.0,
+        }
+    }
+
+    /// Moves to the frame `position_s` after the take's first (its last, past the end).
+    fn seek(&mut self, position_s: f64) {
+        let t0 = self.take.frames.first().map_or(0.0, |f| f.time_s);
+        let target = t0 + position_s;
+        self.index = self
+            .take
+            .frames
+            .partition_point(|f| f.time_s < target)
+            .min(self.take.frames.len().saturating_sub(1));
+    }
+
+    fn record(&self) -> Option<&TickRecord> {
+        self.take.frames.get(self.index)
+    }
+}
+
+/// Per-finger normal force magnitudes |f_i · n_i| of a record, newtons (0 out of contact).
+fn normal_forces(record: &TickRecord) -> Vec<f64> {
+    (0..record.output.n)
+        .map(|i| match record.output.contacts[i] {
+            Some(c) => record.output.wrenches[i].force.dot(c.normal).abs(),
+            None => 0.0,
+        })
+        .collect()
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string())
 }
 
 pub struct LiveSession {
@@ -156,7 +206,11 @@ pub struct LiveSession {
     sets: Vec<SampleSet>,
     fit: Option<(usize, FitJob)>,
     review: Option<Review>,
+    /// Take B, compared with the reviewed take A (only while `review` is open).
+    compare: Option<Review>,
     ik: IkSolver,
+    /// IK for the hands [`Self::build_frame`] draws (A, A's ghost, B, B's ghost).
+    posers: HandPosers,
     takes_dir: PathBuf,
     take_counter: u32,
     /// Last thing that went wrong (shown by the window's status line), one line.
@@ -278,7 +332,9 @@ impl LiveSession {
             sets,
             fit: None,
             review: None,
+            compare: None,
             ik,
+            posers: HandPosers::default(),
             takes_dir: opts.takes_dir.clone(),
             take_counter: 0,
             last_error: None,
@@ -353,22 +409,18 @@ impl LiveSession {
                     r.playing = false;
                 }
             }
-            let t0 = review.take.frames.first().map_or(0.0, |f| f.time_s);
-            let target = t0 + r.position_s;
-            review.index = review
-                .take
-                .frames
-                .partition_point(|f| f.time_s < target)
-                .min(review.take.frames.len().saturating_sub(1));
+            // A and B in lockstep: the same time since each one's start.
+            review.seek(r.position_s);
+            if let Some(b) = &mut self.compare {
+                b.seek(r.position_s);
+            }
         }
-        let record = *self.display_record();
-        let forces: Vec<f64> = (0..record.output.n)
-            .map(|i| match record.output.contacts[i] {
-                Some(c) => record.output.wrenches[i].force.dot(c.normal).abs(),
-                None => 0.0,
-            })
-            .collect();
+        let forces = normal_forces(self.display_record());
         self.model.push_forces(&forces);
+        if let Some(b) = self.compare_record() {
+            let forces = normal_forces(b);
+            self.model.push_compare_forces(&forces);
+        }
         if let Some((object, job)) = &mut self.fit
             && let Some(result) = job.try_take()
         {
@@ -393,6 +445,46 @@ impl LiveSession {
             Some(r) if !r.take.frames.is_empty() => &r.take.frames[r.index],
             _ => &self.latest,
         }
+    }
+
+    /// Take B's record shown beside A (same time since its start), while comparing.
+    pub fn compare_record(&self) -> Option<&TickRecord> {
+        self.compare.as_ref().and_then(Review::record)
+    }
+
+    /// Whether a take is under review (A), so [`Self::build_frame`] draws it.
+    pub fn reviewing(&self) -> bool {
+        self.review.is_some()
+    }
+
+    /// The renderer layers the panel's overlay toggles ask for (scene, hand and shadows on).
+    pub fn layers(&self) -> Layers {
+        let o = self.model.overlays;
+        Layers {
+            ghosts: o.reference_ghosts,
+            proxies: o.proxies,
+            force_arrows: o.force_arrows,
+            grasper_frame: o.grasper_frame,
+            friction_cones: o.friction_cones,
+            confidence_tint: o.confidence_tint,
+            ghost_hand: o.ghost_hand,
+            ..Layers::default()
+        }
+    }
+
+    /// Fills `frame` with what is displayed now, IK for every hand included: the live
+    /// snapshot (its hand on the compliant tips h̃); or, in review, take A's frame with, when
+    /// `layers.ghost_hand`, the translucent ghost hand on the reference tips h; and, while
+    /// comparing, take B beside it ([`crate::render::frame::COMPARE_OFFSET_M`] along +X,
+    /// tinted). `binding` is the scene's (its `rig` the one IK poses and the renderer
+    /// skins); `layers` usually [`Self::layers`]. The ghost hand is drawn in review only.
+    /// Call after [`Self::pump`], once per displayed frame.
+    pub fn build_frame(&mut self, frame: &mut FrameDesc, binding: &SceneBinding, layers: &Layers) {
+        let mut layers = *layers;
+        layers.ghost_hand &= self.review.is_some();
+        let a = *self.display_record();
+        let b = self.compare_record().copied();
+        frame.build_takes(binding, &mut self.posers, &a, b.as_ref(), &layers);
     }
 
     /// The newest live snapshot.
@@ -490,7 +582,9 @@ impl LiveSession {
     pub fn apply(&mut self, actions: Vec<UiAction>) {
         for a in actions {
             if let Err(e) = self.apply_one(a) {
-                self.last_error = Some(e);
+                // One line, whatever the error's own formatting.
+                let line: Vec<&str> = e.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+                self.last_error = Some(line.join("; "));
             }
         }
     }
@@ -599,17 +693,70 @@ impl LiveSession {
             }
             UiAction::OpenTake(k) => {
                 let path = self.model.takes.get(k).ok_or("no such take")?.clone();
-                let take = Take::open(&path).map_err(|e| e.to_string())?;
-                let duration = match (take.frames.first(), take.frames.last()) {
-                    (Some(a), Some(b)) => b.time_s - a.time_s,
-                    _ => 0.0,
-                };
+                let review = Review::open(&path)?;
                 self.model.replay = Some(ReplayState {
-                    duration_s: duration,
+                    duration_s: review.duration_s(),
                     position_s: 0.0,
                     playing: false,
                 });
-                self.review = Some(Review { take, index: 0 });
+                // A new take A ends a comparison with the old one.
+                self.compare = None;
+                self.model.compare = None;
+                self.model.reviewed = Some(file_name(&path));
+                self.review = Some(review);
+            }
+            UiAction::CompareTake(k) => {
+                let a = self
+                    .review
+                    .as_ref()
+                    .ok_or("open a take for review first, then compare another with it")?;
+                let path = self.model.takes.get(k).ok_or("no such take")?.clone();
+                let mut b = Review::open(&path)?;
+                let (ha, hb) = (&a.take.header, &b.take.header);
+                let names = |h: &crate::take::TakeHeader| -> Vec<String> {
+                    h.objects.iter().map(|o| o.name.clone()).collect()
+                };
+                if ha.scene != hb.scene || ha.hand != hb.hand || ha.fingers != hb.fingers {
+                    return Err(format!(
+                        "{}: take B is scene `{}` with a {}-finger `{}` hand, take A scene `{}` with a {}-finger `{}` hand; compare takes of the same scene and hand",
+                        path.display(),
+                        hb.scene,
+                        hb.fingers,
+                        hb.hand,
+                        ha.scene,
+                        ha.fingers,
+                        ha.hand
+                    ));
+                }
+                if names(ha) != names(hb) {
+                    return Err(format!(
+                        "{}: take B's objects {:?} differ from take A's {:?}",
+                        path.display(),
+                        names(hb),
+                        names(ha)
+                    ));
+                }
+                let duration = a.duration_s().max(b.duration_s());
+                if let Some(r) = &mut self.model.replay {
+                    r.duration_s = duration;
+                    b.seek(r.position_s);
+                }
+                self.model.compare = Some(CompareView {
+                    name: file_name(&path),
+                    ..CompareView::default()
+                });
+                self.compare = Some(b);
+            }
+            UiAction::StopCompare => {
+                self.compare = None;
+                self.model.compare = None;
+                if let (Some(a), Some(r)) = (&self.review, &mut self.model.replay) {
+                    r.duration_s = a.duration_s();
+                    r.position_s = r.position_s.min(r.duration_s);
+                    if r.position_s >= r.duration_s {
+                        r.playing = false;
+                    }
+                }
             }
             UiAction::PlayPause => {
                 if let Some(r) = &mut self.model.replay {
@@ -632,7 +779,10 @@ impl LiveSession {
     /// Leaves review and shows the live loop again.
     pub fn close_review(&mut self) {
         self.review = None;
+        self.compare = None;
         self.model.replay = None;
+        self.model.reviewed = None;
+        self.model.compare = None;
     }
 
     fn stop_recording(&mut self) -> Result<Option<(PathBuf, u64)>, String> {

@@ -327,7 +327,8 @@ impl GpuContext {
             armed: true,
         };
 
-        let (physical, queue_family, props) = pick_device(&instance, creator.physical_device(&instance)?)?;
+        let (physical, queue_family, props) =
+            pick_device(&instance, creator.physical_device(&instance)?)?;
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
@@ -474,9 +475,10 @@ fn pick_device(
 ) -> Result<(vk::PhysicalDevice, u32, vk::PhysicalDeviceProperties), GpuError> {
     let devices = match only {
         Some(pd) => vec![pd],
-        // SAFETY: instance is valid.
-        None => unsafe { instance.enumerate_physical_devices() }
-            .call("vkEnumeratePhysicalDevices")?,
+        None => {
+            // SAFETY: instance is valid.
+            unsafe { instance.enumerate_physical_devices() }.call("vkEnumeratePhysicalDevices")?
+        }
     };
     if devices.is_empty() {
         return Err(GpuError::NoDevice("no Vulkan device found".into()));

@@ -4,7 +4,7 @@
 
 use super::material::Material;
 use super::uniforms::Light;
-use crate::hand::{HandPose, HandRig};
+use crate::hand::{HandPose, HandRig, IkSolver, WristMode};
 use crate::math::Pose;
 use crate::record::TickRecord;
 use glam::{DVec3, Mat4, Quat, Vec3};
@@ -51,6 +51,14 @@ pub mod colours {
         [0.08, 0.15, 0.85, 1.0],
     ];
     pub const FRICTION_CONE: [f32; 4] = [0.2, 0.75, 1.0, 0.22];
+    /// The ghost reference hand (posed on the reference tips h, eq 5–7): a cool blue,
+    /// drawn at [`GHOST_HAND_ALPHA`] over everything opaque.
+    pub const GHOST_HAND: [f32; 3] = [0.35, 0.62, 1.0];
+    pub const GHOST_HAND_ALPHA: f32 = 0.35;
+    /// Take B of an A/B comparison: its hand's and objects' base colours are pulled
+    /// [`COMPARE_B_MIX`] of the way towards this amber, so B reads as "the other take".
+    pub const COMPARE_B: [f32; 3] = [1.0, 0.55, 0.12];
+    pub const COMPARE_B_MIX: f32 = 0.45;
     /// The hand is pulled towards this by the GPR confidence.
     pub const CONFIDENCE_TINT: [f32; 3] = [0.1, 0.8, 0.25];
 }
@@ -67,6 +75,10 @@ pub struct Layers {
     pub grasper_frame: bool,
     pub friction_cones: bool,
     pub confidence_tint: bool,
+    /// A second, translucent hand posed by IK on the reference tips h (eq 5–7) beside the
+    /// compliant one (h̃, eq 8–9): drawn by [`FrameDesc::build_takes`] only (review), off
+    /// by default so [`FrameDesc::build`]'s frames are unchanged.
+    pub ghost_hand: bool,
 }
 
 impl Default for Layers {
@@ -81,6 +93,7 @@ impl Default for Layers {
             grasper_frame: false,
             friction_cones: false,
             confidence_tint: true,
+            ghost_hand: false,
         }
     }
 }
@@ -91,6 +104,7 @@ impl Layers {
         Self {
             grasper_frame: true,
             friction_cones: true,
+            ghost_hand: true,
             ..Self::default()
         }
     }
@@ -119,6 +133,7 @@ impl Layers {
                             grasper_frame: false,
                             friction_cones: false,
                             confidence_tint: false,
+                            ghost_hand: false,
                         }
                     };
                     continue;
@@ -132,9 +147,10 @@ impl Layers {
                 "grasper_frame" | "frame" => &mut l.grasper_frame,
                 "friction_cones" | "cones" => &mut l.friction_cones,
                 "confidence_tint" | "tint" => &mut l.confidence_tint,
+                "ghost_hand" => &mut l.ghost_hand,
                 other => {
                     return Err(format!(
-                        "unknown layer `{other}`; layers: scene, hand, shadows, ghosts, proxies, arrows, frame, cones, tint, all"
+                        "unknown layer `{other}`; layers: scene, hand, shadows, ghosts, proxies, arrows, frame, cones, tint, ghost-hand, all"
                     ));
                 }
             };
@@ -186,25 +202,141 @@ pub struct OverlayDraw {
     pub colour: [f32; 4],
 }
 
-#[derive(Clone, Debug, Default)]
+/// The most skinned hands one frame draws: [`FrameDesc::hand`] plus
+/// [`FrameDesc::extra_hands`] (A, A's ghost, B, B's ghost). Further hands are not drawn.
+pub const MAX_HANDS: usize = 4;
+
+/// How far take B of an A/B comparison is drawn from take A: 0.40 m along world +X, wider
+/// than any stock scene's objects spread (x from −0.12 to +0.10 m), so the two takes sit side
+/// by side on the same (shared) ground without overlapping.
+pub const COMPARE_OFFSET_M: f64 = 0.40;
+
+/// [`COMPARE_OFFSET_M`] as a world translation.
+pub fn compare_offset() -> DVec3 {
+    DVec3::new(COMPARE_OFFSET_M, 0.0, 0.0)
+}
+
+#[derive(Clone, Debug)]
 pub struct HandDraw {
     /// Joint world matrix · inverse bind matrix, per joint (linear blend skinning).
     pub joint_matrices: Vec<Mat4>,
     pub material: Material,
     /// 0..1 pull towards [`colours::CONFIDENCE_TINT`].
     pub tint: f32,
+    /// Opacity. 1: opaque, drawn with the scene (depth written, shadow cast). Below 1:
+    /// drawn after all opaque geometry, alpha-blended, depth-tested without depth writes,
+    /// back faces culled, no shadow (the ghost hand).
+    pub alpha: f32,
+}
+
+impl Default for HandDraw {
+    fn default() -> Self {
+        Self {
+            joint_matrices: Vec::new(),
+            material: Material::skin(),
+            tint: 0.0,
+            alpha: 1.0,
+        }
+    }
+}
+
+impl HandDraw {
+    /// Refills `joint_matrices` for `pose` of `rig`.
+    pub fn set_pose(&mut self, rig: &HandRig, pose: &HandPose) {
+        let mut worlds = Vec::with_capacity(rig.joints.len());
+        rig.joint_world_poses(pose, &mut worlds);
+        self.joint_matrices.clear();
+        self.joint_matrices.extend(
+            worlds
+                .iter()
+                .zip(&rig.mesh.inverse_bind)
+                .map(|(w, ib)| mat(w) * *ib),
+        );
+    }
+
+    /// Whether it is drawn with the translucent hands.
+    pub fn translucent(&self) -> bool {
+        self.alpha < 1.0
+    }
 }
 
 /// One frame to draw.
 #[derive(Clone, Debug, Default)]
 pub struct FrameDesc {
     pub objects: Vec<ObjectDraw>,
+    /// The hand (opaque unless its `alpha` says otherwise).
     pub hand: Option<HandDraw>,
+    /// More skinned hands of the same rig mesh (the ghost reference hand, take B's hands),
+    /// each with its own joint matrices, tint and alpha; at most [`MAX_HANDS`] with `hand`.
+    pub extra_hands: Vec<HandDraw>,
     pub overlays: Vec<OverlayDraw>,
     pub light: Light,
     pub shadows: bool,
     /// Linear RGBA background.
     pub clear_colour: [f32; 4],
+}
+
+impl FrameDesc {
+    /// Every hand drawn, in joint-buffer order (`hand` first): the renderer gives hand k the
+    /// joint matrices at k · `MAX_JOINTS`.
+    pub fn hands(&self) -> impl Iterator<Item = &HandDraw> {
+        self.hand
+            .iter()
+            .chain(self.extra_hands.iter())
+            .take(MAX_HANDS)
+    }
+}
+
+/// IK for each hand a review frame draws, one solver per hand (A, A's ghost, B, B's
+/// ghost) so each warm-starts from its own previous pose; remade when the rig changes.
+/// [`WristMode::Fixed`] as [`crate::app::live::LiveSession::hand_pose`]: the wrist sits
+/// on the grasper frame g (eq 4), the fingers reach for the given tips.
+#[derive(Default)]
+pub struct HandPosers {
+    /// (morphology, joints) of the rig the solvers were made for.
+    rig: Option<(crate::grasp::shape::Morphology, usize)>,
+    solvers: Vec<IkSolver>,
+}
+
+/// Which tips a hand is posed on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Tips {
+    /// Compliant fingertips h̃ (eq 8–9): where the fingers stopped on the surface.
+    Compliant,
+    /// Reference fingertips h (eq 5–7): where the shaping commanded them.
+    Reference,
+}
+
+impl HandPosers {
+    /// The IK'd pose for hand `slot` (0..MAX_HANDS) of `rig` on `record`'s `tips`.
+    fn pose(&mut self, slot: usize, rig: &HandRig, record: &TickRecord, tips: Tips) -> HandPose {
+        let key = (rig.morphology, rig.joints.len());
+        if self.rig != Some(key) {
+            self.rig = Some(key);
+            self.solvers.clear();
+        }
+        while self.solvers.len() <= slot {
+            self.solvers.push(IkSolver::new(rig));
+        }
+        let out = &record.output;
+        let tips = match tips {
+            Tips::Compliant => &out.compliant[..out.n],
+            Tips::Reference => &out.reference[..out.n],
+        };
+        self.solvers[slot]
+            .solve(rig, &out.grasper.pose, tips, WristMode::Fixed)
+            .pose
+    }
+}
+
+/// Pulls an RGB colour `mix` of the way towards `to`.
+fn towards(c: [f32; 4], to: [f32; 3], mix: f32) -> [f32; 4] {
+    [
+        c[0] + (to[0] - c[0]) * mix,
+        c[1] + (to[1] - c[1]) * mix,
+        c[2] + (to[2] - c[2]) * mix,
+        c[3],
+    ]
 }
 
 /// Below this a force is not drawn (an arrow shorter than 0.1 mm is noise).
@@ -268,11 +400,108 @@ impl FrameDesc {
     ) {
         self.objects.clear();
         self.overlays.clear();
+        self.extra_hands.clear();
         self.light = binding.light;
         self.shadows = layers.shadows;
         self.clear_colour = [0.030, 0.035, 0.045, 1.0];
+        self.hand = match (layers.hand, &binding.rig, hand_pose) {
+            (true, Some(rig), Some(pose)) => {
+                let mut hand = self.hand.take().unwrap_or_default();
+                hand.set_pose(rig, pose);
+                hand.material = Material::skin();
+                hand.tint = confidence_tint(record, layers);
+                hand.alpha = 1.0;
+                Some(hand)
+            }
+            _ => None,
+        };
+        self.append_record(binding, record, layers, None);
+    }
+
+    /// The frame a review shows, IK included: take A's `a` (or the live record) with its
+    /// hand on the compliant tips h̃ (eq 8–9); with `layers.ghost_hand`, a translucent cool
+    /// ghost hand on the reference tips h (eq 5–7); and with `b`, take B's objects (not the
+    /// shared ground), hand, ghost and overlays [`COMPARE_OFFSET_M`] along +X, tinted towards
+    /// [`colours::COMPARE_B`]. `posers` keeps one IK solver per hand between frames.
+    /// Without `b` and `ghost_hand` this is [`Self::build`] with the IK'd pose.
+    pub fn build_takes(
+        &mut self,
+        binding: &SceneBinding,
+        posers: &mut HandPosers,
+        a: &TickRecord,
+        b: Option<&TickRecord>,
+        layers: &Layers,
+    ) {
+        let rig = binding.rig.as_ref().filter(|_| layers.hand);
+        let pose_a = rig.map(|rig| posers.pose(0, rig, a, Tips::Compliant));
+        self.build(binding, a, pose_a.as_ref(), layers);
+        if let Some(rig) = rig {
+            if layers.ghost_hand {
+                let ghost = posers.pose(1, rig, a, Tips::Reference);
+                self.push_hand(rig, &ghost, HandLook::Ghost, None);
+            }
+            if let Some(b) = b {
+                let pose = posers.pose(2, rig, b, Tips::Compliant);
+                self.push_hand(
+                    rig,
+                    &pose,
+                    HandLook::TakeB(confidence_tint(b, layers)),
+                    Some(compare_offset()),
+                );
+                if layers.ghost_hand {
+                    let ghost = posers.pose(3, rig, b, Tips::Reference);
+                    self.push_hand(rig, &ghost, HandLook::Ghost, Some(compare_offset()));
+                }
+            }
+        }
+        if let Some(b) = b {
+            self.append_record(binding, b, layers, Some(compare_offset()));
+        }
+    }
+
+    /// Appends a hand of `rig` in `pose` to [`Self::extra_hands`], moved by `offset`.
+    fn push_hand(&mut self, rig: &HandRig, pose: &HandPose, look: HandLook, offset: Option<DVec3>) {
+        let mut hand = HandDraw::default();
+        hand.set_pose(rig, pose);
+        if let Some(d) = offset {
+            let t = Mat4::from_translation(d.as_vec3());
+            for m in &mut hand.joint_matrices {
+                *m = t * *m;
+            }
+        }
+        match look {
+            HandLook::Ghost => {
+                let c = colours::GHOST_HAND;
+                hand.material.base_colour = [c[0], c[1], c[2], 1.0];
+                hand.alpha = colours::GHOST_HAND_ALPHA;
+            }
+            HandLook::TakeB(tint) => {
+                hand.material.base_colour = towards(
+                    hand.material.base_colour,
+                    colours::COMPARE_B,
+                    colours::COMPARE_B_MIX,
+                );
+                hand.tint = tint;
+            }
+        }
+        self.extra_hands.push(hand);
+    }
+
+    /// Appends `record`'s objects and overlays. With `offset` (take B): moved by it, the
+    /// ground left out (A's is shared) and object colours tinted towards B's.
+    fn append_record(
+        &mut self,
+        binding: &SceneBinding,
+        record: &TickRecord,
+        layers: &Layers,
+        offset: Option<DVec3>,
+    ) {
+        let (first_object, first_overlay) = (self.objects.len(), self.overlays.len());
         if layers.scene {
             for (i, o) in binding.objects.iter().enumerate().take(record.object_count) {
+                if offset.is_some() && i == crate::sim::GROUND_INDEX {
+                    continue;
+                }
                 self.objects.push(ObjectDraw {
                     mesh: o.mesh,
                     model: mat(&record.objects[i]),
@@ -283,28 +512,6 @@ impl FrameDesc {
         }
         let out = &record.output;
         let n = out.n;
-        self.hand = match (layers.hand, &binding.rig, hand_pose) {
-            (true, Some(rig), Some(pose)) => {
-                let mut hand = self.hand.take().unwrap_or_default();
-                let mut worlds = Vec::with_capacity(rig.joints.len());
-                rig.joint_world_poses(pose, &mut worlds);
-                hand.joint_matrices.clear();
-                hand.joint_matrices.extend(
-                    worlds
-                        .iter()
-                        .zip(&rig.mesh.inverse_bind)
-                        .map(|(w, ib)| mat(w) * *ib),
-                );
-                hand.material = Material::skin();
-                hand.tint = if layers.confidence_tint {
-                    (out.confidence.clamp(0.0, 1.0) * 0.7) as f32
-                } else {
-                    0.0
-                };
-                Some(hand)
-            }
-            _ => None,
-        };
         let r = binding.proxy_radius;
         if layers.proxies {
             for p in &out.compliant[..n] {
@@ -358,5 +565,37 @@ impl FrameDesc {
                     .push(sphere(OverlayKind::Ghost, p.translation, r, colours::GHOST));
             }
         }
+        if let Some(d) = offset {
+            let t = Mat4::from_translation(d.as_vec3());
+            for o in &mut self.objects[first_object..] {
+                o.model = t * o.model;
+                o.material.base_colour = towards(
+                    o.material.base_colour,
+                    colours::COMPARE_B,
+                    colours::COMPARE_B_MIX,
+                );
+            }
+            for o in &mut self.overlays[first_overlay..] {
+                o.model = t * o.model;
+            }
+        }
+    }
+}
+
+/// How an extra hand looks.
+#[derive(Clone, Copy, Debug)]
+enum HandLook {
+    /// The ghost reference hand.
+    Ghost,
+    /// Take B's compliant hand, with this confidence tint.
+    TakeB(f32),
+}
+
+/// The hand's pull towards the confidence colour for `record`.
+fn confidence_tint(record: &TickRecord, layers: &Layers) -> f32 {
+    if layers.confidence_tint {
+        (record.output.confidence.clamp(0.0, 1.0) * 0.7) as f32
+    } else {
+        0.0
     }
 }

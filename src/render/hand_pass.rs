@@ -1,11 +1,13 @@
 //! GPU-skinned hand: the rig's skinned mesh (procedural or imported glTF skin) deformed in
 //! the vertex shader by the joint matrices of the IK'd pose (§4.5), lit like the scene and
-//! tinted by the GPR confidence.
+//! tinted by the GPR confidence. Several hands per frame (the ghost reference hand, take B's
+//! hands), each skinned by its own block of joint matrices; translucent ones are drawn after
+//! all opaque geometry.
 
 use super::frame::FrameDesc;
 use super::mesh::SKIN_VERTEX_BYTES;
 use super::renderer::{DrawContext, MainFormat};
-use super::uniforms::DrawPush;
+use super::uniforms::{DrawPush, MAX_JOINTS};
 use crate::gpu::pipeline::PipelineLayout;
 use crate::gpu::recorder::Recorder;
 use crate::gpu::shader::ShaderModule;
@@ -24,7 +26,10 @@ pub fn skinned_layout() -> VertexLayout {
 }
 
 pub struct HandPass {
-    pipeline: Pipeline,
+    opaque: Pipeline,
+    /// Translucent hands (the ghost): alpha-blended, depth-tested, no depth writes, back
+    /// faces culled so the far side of a finger does not double the ghost's opacity.
+    blended: Pipeline,
 }
 
 impl HandPass {
@@ -34,41 +39,73 @@ impl HandPass {
         fmt: &MainFormat,
     ) -> Result<Self, GpuError> {
         let shader = ShaderModule::embedded(ctx, "hand")?;
-        let pipeline = Pipeline::new(
-            ctx,
-            &PipelineDesc {
-                vertex: (&shader, c"vs_main"),
-                fragment: Some((&shader, c"fs_main")),
-                vertex_layout: &skinned_layout(),
-                layout,
-                colour_format: Some(fmt.colour),
-                depth_format: fmt.depth,
-                samples: fmt.samples,
-                view_mask: fmt.view_mask,
-                blend: false,
-                depth_test: true,
-                depth_write: true,
-                depth_bias: None,
-                cull: vk::CullModeFlags::NONE,
-            },
-        )?;
-        Ok(Self { pipeline })
+        let make = |blend: bool| {
+            Pipeline::new(
+                ctx,
+                &PipelineDesc {
+                    vertex: (&shader, c"vs_main"),
+                    fragment: Some((&shader, c"fs_main")),
+                    vertex_layout: &skinned_layout(),
+                    layout,
+                    colour_format: Some(fmt.colour),
+                    depth_format: fmt.depth,
+                    samples: fmt.samples,
+                    view_mask: fmt.view_mask,
+                    blend,
+                    depth_test: true,
+                    depth_write: !blend,
+                    depth_bias: None,
+                    cull: if blend {
+                        vk::CullModeFlags::BACK
+                    } else {
+                        vk::CullModeFlags::NONE
+                    },
+                },
+            )
+        };
+        Ok(Self {
+            opaque: make(false)?,
+            blended: make(true)?,
+        })
     }
 
-    pub(crate) fn record(&self, rec: &mut Recorder, dc: &DrawContext, frame: &FrameDesc) {
-        let (Some(hand), Some(skin)) = (&frame.hand, dc.skin) else {
+    /// Draws the frame's opaque hands (`translucent` false: with the scene) or its
+    /// translucent ones (`translucent` true: after every opaque draw).
+    pub(crate) fn record(
+        &self,
+        rec: &mut Recorder,
+        dc: &DrawContext,
+        frame: &FrameDesc,
+        translucent: bool,
+    ) {
+        let Some(skin) = dc.skin else {
             return;
         };
-        rec.bind_pipeline(&self.pipeline);
-        rec.bind_sets(dc.layout, 0, &[dc.frame_set, dc.material_sets[0]]);
-        let push = DrawPush {
-            model: glam::Mat4::IDENTITY,
-            base_colour: hand.material.base_colour,
-            metallic: hand.material.metallic,
-            roughness: hand.material.roughness,
-            tint: hand.tint,
-        };
-        rec.push_constants(dc.layout, &push.bytes());
-        skin.draw(rec);
+        let mut bound = false;
+        for (k, hand) in frame.hands().enumerate() {
+            if hand.translucent() != translucent {
+                continue;
+            }
+            if !bound {
+                rec.bind_pipeline(if translucent {
+                    &self.blended
+                } else {
+                    &self.opaque
+                });
+                rec.bind_sets(dc.layout, 0, &[dc.frame_set, dc.material_sets[0]]);
+                bound = true;
+            }
+            let [r, g, b, a] = hand.material.base_colour;
+            let push = DrawPush {
+                model: glam::Mat4::IDENTITY,
+                base_colour: [r, g, b, a * hand.alpha.clamp(0.0, 1.0)],
+                metallic: hand.material.metallic,
+                roughness: hand.material.roughness,
+                tint: hand.tint,
+                joint_base: (k * MAX_JOINTS) as u32,
+            };
+            rec.push_constants(dc.layout, &push.bytes());
+            skin.draw(rec);
+        }
     }
 }

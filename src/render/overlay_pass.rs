@@ -50,41 +50,44 @@ impl OverlayPass {
         })
     }
 
-    pub(crate) fn record(&self, rec: &mut Recorder, dc: &DrawContext, frame: &FrameDesc) {
-        if frame.overlays.is_empty() {
-            return;
-        }
-        for translucent in [false, true] {
-            let mut bound = false;
-            for o in frame
-                .overlays
-                .iter()
-                .filter(|o| (o.colour[3] < 1.0) == translucent)
-            {
-                if !bound {
-                    rec.bind_pipeline(if translucent {
-                        &self.blended
-                    } else {
-                        &self.opaque
-                    });
-                    rec.bind_sets(dc.layout, 0, &[dc.frame_set, dc.material_sets[0]]);
-                    bound = true;
-                }
-                let push = DrawPush {
-                    model: o.model,
-                    base_colour: o.colour,
-                    metallic: 0.0,
-                    roughness: 1.0,
-                    tint: 0.0,
-                };
-                rec.push_constants(dc.layout, &push.bytes());
-                let mesh = match o.primitive {
-                    Primitive::Sphere => dc.primitives[0],
-                    Primitive::Cylinder => dc.primitives[1],
-                    Primitive::Cone => dc.primitives[2],
-                };
-                dc.meshes[mesh.0].draw(rec);
+    /// Draws the opaque overlays (`translucent` false) or the translucent ones.
+    pub(crate) fn record(
+        &self,
+        rec: &mut Recorder,
+        dc: &DrawContext,
+        frame: &FrameDesc,
+        translucent: bool,
+    ) {
+        let mut bound = false;
+        for o in frame
+            .overlays
+            .iter()
+            .filter(|o| (o.colour[3] < 1.0) == translucent)
+        {
+            if !bound {
+                rec.bind_pipeline(if translucent {
+                    &self.blended
+                } else {
+                    &self.opaque
+                });
+                rec.bind_sets(dc.layout, 0, &[dc.frame_set, dc.material_sets[0]]);
+                bound = true;
             }
+            let push = DrawPush {
+                model: o.model,
+                base_colour: o.colour,
+                metallic: 0.0,
+                roughness: 1.0,
+                tint: 0.0,
+                joint_base: 0,
+            };
+            rec.push_constants(dc.layout, &push.bytes());
+            let mesh = match o.primitive {
+                Primitive::Sphere => dc.primitives[0],
+                Primitive::Cylinder => dc.primitives[1],
+                Primitive::Cone => dc.primitives[2],
+            };
+            dc.meshes[mesh.0].draw(rec);
         }
     }
 }

@@ -6,7 +6,7 @@
 //! That is what offscreen rendering, tests and the benchmark need; a window or XR loop
 //! that wants two frames in flight duplicates the per-frame buffers (noted for issue 5).
 
-use super::frame::{FrameDesc, MeshId};
+use super::frame::{FrameDesc, MAX_HANDS, MeshId};
 use super::hand_pass::HandPass;
 use super::material::TextureId;
 use super::mesh::{self, MeshData};
@@ -163,11 +163,11 @@ impl Renderer {
         let mut joints = Buffer::new(
             ctx,
             "joint matrices",
-            (MAX_JOINTS * 64) as u64,
+            (MAX_HANDS * MAX_JOINTS * 64) as u64,
             vk::BufferUsageFlags::STORAGE_BUFFER,
             Location::CpuToGpu,
         )?;
-        let identity: Vec<u8> = (0..MAX_JOINTS)
+        let identity: Vec<u8> = (0..MAX_HANDS * MAX_JOINTS)
             .flat_map(|_| glam::Mat4::IDENTITY.to_cols_array())
             .flat_map(f32::to_le_bytes)
             .collect();
@@ -398,14 +398,16 @@ impl Renderer {
         let tint = glam::Vec3::from(super::frame::colours::CONFIDENCE_TINT);
         uniforms::frame_bytes(views, &frame.light, frame.shadows, tint, &mut self.scratch);
         self.uniforms.write(0, &self.scratch)?;
-        if let Some(hand) = &frame.hand {
+        // Hand k's matrices at k · MAX_JOINTS (what its draw's joint_base says).
+        for (k, hand) in frame.hands().enumerate() {
             self.scratch.clear();
             for m in hand.joint_matrices.iter().take(MAX_JOINTS) {
                 for x in m.to_cols_array() {
                     self.scratch.extend_from_slice(&x.to_le_bytes());
                 }
             }
-            self.joints.write(0, &self.scratch)?;
+            self.joints
+                .write((k * MAX_JOINTS * 64) as u64, &self.scratch)?;
         }
         Ok(())
     }
@@ -506,7 +508,11 @@ impl Renderer {
                 d.image,
                 vk::ImageAspectFlags::DEPTH,
                 d.layers,
-                (L::UNDEFINED, S::ALL_COMMANDS, A::MEMORY_READ | A::MEMORY_WRITE),
+                (
+                    L::UNDEFINED,
+                    S::ALL_COMMANDS,
+                    A::MEMORY_READ | A::MEMORY_WRITE,
+                ),
                 // Resolves run in COLOR_ATTACHMENT_OUTPUT with colour-attachment access, depth
                 // ones too (Vulkan spec, "Render pass load/store/resolve").
                 (
@@ -530,9 +536,13 @@ impl Renderer {
                 resolve: depth.map(|d| d.view),
             },
         );
+        // Opaque first (scene, hands, overlays), then the translucent hands (ghost), then the
+        // translucent overlays, all blended over the opaque depth without writing it.
         main.scene.record(&mut rec, &dc, frame);
-        main.hand.record(&mut rec, &dc, frame);
-        main.overlays.record(&mut rec, &dc, frame);
+        main.hand.record(&mut rec, &dc, frame, false);
+        main.overlays.record(&mut rec, &dc, frame, false);
+        main.hand.record(&mut rec, &dc, frame, true);
+        main.overlays.record(&mut rec, &dc, frame, true);
         rec.end_rendering();
         if target.final_layout != L::COLOR_ATTACHMENT_OPTIMAL {
             let (stage, access) = target.final_use();

@@ -71,6 +71,7 @@ impl ScenePass {
                 metallic: o.material.metallic,
                 roughness: o.material.roughness,
                 tint: 0.0,
+                joint_base: 0,
             };
             rec.push_constants(dc.layout, &push.bytes());
             dc.meshes[o.mesh.0].draw(rec);

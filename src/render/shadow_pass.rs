@@ -5,7 +5,7 @@
 use super::frame::FrameDesc;
 use super::mesh::{SKIN_VERTEX_BYTES, VERTEX_BYTES};
 use super::renderer::DrawContext;
-use super::uniforms::DrawPush;
+use super::uniforms::{DrawPush, MAX_JOINTS};
 use crate::gpu::image::{Image, ImageDesc};
 use crate::gpu::pipeline::PipelineLayout;
 use crate::gpu::recorder::{DepthAttachment, Recorder};
@@ -113,21 +113,33 @@ impl ShadowPass {
                     metallic: 0.0,
                     roughness: 1.0,
                     tint: 0.0,
+                    joint_base: 0,
                 };
                 rec.push_constants(dc.layout, &push.bytes());
                 mesh.draw(rec);
             }
-            if let (Some(_), Some(skin)) = (&frame.hand, dc.skin) {
-                rec.bind_pipeline(&self.skinned);
-                let push = DrawPush {
-                    model: glam::Mat4::IDENTITY,
-                    base_colour: [1.0; 4],
-                    metallic: 0.0,
-                    roughness: 1.0,
-                    tint: 0.0,
-                };
-                rec.push_constants(dc.layout, &push.bytes());
-                skin.draw(rec);
+            if let Some(skin) = dc.skin {
+                let mut bound = false;
+                // Opaque hands only: a translucent ghost casts no shadow.
+                for (k, hand) in frame.hands().enumerate() {
+                    if hand.translucent() {
+                        continue;
+                    }
+                    if !bound {
+                        rec.bind_pipeline(&self.skinned);
+                        bound = true;
+                    }
+                    let push = DrawPush {
+                        model: glam::Mat4::IDENTITY,
+                        base_colour: [1.0; 4],
+                        metallic: 0.0,
+                        roughness: 1.0,
+                        tint: 0.0,
+                        joint_base: (k * MAX_JOINTS) as u32,
+                    };
+                    rec.push_constants(dc.layout, &push.bytes());
+                    skin.draw(rec);
+                }
             }
         }
         rec.end_rendering();

@@ -7,7 +7,8 @@ use glam::{Mat4, Vec3, Vec4};
 
 /// Bytes of the `Frame` uniform block.
 pub const FRAME_BYTES: usize = 288;
-/// The most joints the hand's storage buffer holds.
+/// The most joints one hand has; the `joints` storage buffer holds
+/// [`super::frame::MAX_HANDS`] hands of this many.
 pub const MAX_JOINTS: usize = 64;
 
 /// The scene's single directional light (DESIGN: one key light with a shadow map).
@@ -94,6 +95,9 @@ pub struct DrawPush {
     pub roughness: f32,
     /// 0..1: how far the colour is pulled towards the frame's tint colour.
     pub tint: f32,
+    /// Skinned draws: index of the draw's first joint matrix in the `joints` buffer (hand k
+    /// of a frame starts at k · [`MAX_JOINTS`]). Sent as an f32 (exact below 2^24).
+    pub joint_base: u32,
 }
 
 impl DrawPush {
@@ -105,6 +109,7 @@ impl DrawPush {
         vals[20] = self.metallic;
         vals[21] = self.roughness;
         vals[22] = self.tint;
+        vals[23] = self.joint_base as f32;
         for (i, v) in vals.iter().enumerate() {
             out[i * 4..i * 4 + 4].copy_from_slice(&v.to_le_bytes());
         }

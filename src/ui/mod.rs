@@ -1,6 +1,7 @@
 //! The control panel (egui): per-finger shaping (eq 5–7's σ, ρ, φ, z), adaptation and its
 //! GPR hyperparameters, shaping samples per object, recording, the take list and replay with
-//! a per-finger force plot, haptics, overlays and display mode, and the loop's status.
+//! a per-finger force plot (and an A/B comparison of two takes, a force plot each), haptics,
+//! overlays and display mode, and the loop's status.
 //!
 //! Why a model + actions split: the panel draws into whatever egui context it is given — the
 //! desktop window now, a quad layer in the headset next — and never touches the loop. It
@@ -13,5 +14,7 @@ pub mod model;
 pub mod panel;
 pub mod plot;
 
-pub use model::{DisplayMode, LoopStatus, Overlays, ReplayState, SampleRow, UiAction, UiModel};
+pub use model::{
+    CompareView, DisplayMode, LoopStatus, Overlays, ReplayState, SampleRow, UiAction, UiModel,
+};
 pub use panel::panel;

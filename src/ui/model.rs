@@ -22,6 +22,10 @@ pub struct Overlays {
     pub friction_cones: bool,
     /// GPR confidence as a tint of the hand (eq 18's variance).
     pub confidence_tint: bool,
+    /// While reviewing a take: a translucent second hand posed on the reference tips h
+    /// (eq 5–7) beside the compliant one, where the fingers were commanded vs where they
+    /// stopped.
+    pub ghost_hand: bool,
 }
 
 impl Default for Overlays {
@@ -33,6 +37,7 @@ impl Default for Overlays {
             grasper_frame: false,
             friction_cones: false,
             confidence_tint: false,
+            ghost_hand: true,
         }
     }
 }
@@ -79,6 +84,25 @@ pub struct ReplayState {
     pub playing: bool,
 }
 
+/// Take B of an A/B comparison, as the panel shows it.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct CompareView {
+    /// B's file name.
+    pub name: String,
+    /// B's recent per-finger normal forces, newtons (oldest first), like [`UiModel::forces`].
+    pub forces: [VecDeque<f32>; MAX_FINGERS],
+}
+
+/// Appends one frame's per-finger forces to `history`, keeping `keep` samples per finger.
+pub fn push_force_history(history: &mut [VecDeque<f32>; MAX_FINGERS], forces: &[f64], keep: usize) {
+    for (hist, f) in history.iter_mut().zip(forces) {
+        hist.push_back(if f.is_finite() { *f as f32 } else { 0.0 });
+        while hist.len() > keep {
+            hist.pop_front();
+        }
+    }
+}
+
 /// The loop's health, from its statistics snapshot.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct LoopStatus {
@@ -108,6 +132,10 @@ pub struct UiModel {
     pub recording: bool,
     pub takes: Vec<PathBuf>,
     pub replay: Option<ReplayState>,
+    /// File name of the take under review (take A), while reviewing.
+    pub reviewed: Option<String>,
+    /// Take B, while comparing it with the reviewed take A (both on the one scrubber).
+    pub compare: Option<CompareView>,
     /// Recent per-finger normal force magnitudes, newtons (oldest first), for the plot.
     pub forces: [VecDeque<f32>; MAX_FINGERS],
     /// Samples of history kept per finger.
@@ -134,6 +162,8 @@ impl UiModel {
             recording: false,
             takes: Vec::new(),
             replay: None,
+            reviewed: None,
+            compare: None,
             forces: Default::default(),
             force_history: 600,
             status: LoopStatus::default(),
@@ -151,11 +181,14 @@ impl UiModel {
 
     /// Appends one frame's per-finger normal forces to the plot history.
     pub fn push_forces(&mut self, forces: &[f64]) {
-        for (hist, f) in self.forces.iter_mut().zip(forces) {
-            hist.push_back(if f.is_finite() { *f as f32 } else { 0.0 });
-            while hist.len() > self.force_history {
-                hist.pop_front();
-            }
+        push_force_history(&mut self.forces, forces, self.force_history);
+    }
+
+    /// Appends one frame's per-finger forces of take B (nothing while not comparing).
+    pub fn push_compare_forces(&mut self, forces: &[f64]) {
+        let keep = self.force_history;
+        if let Some(c) = &mut self.compare {
+            push_force_history(&mut c.forces, forces, keep);
         }
     }
 }
@@ -187,6 +220,11 @@ pub enum UiAction {
     StartRecording,
     StopRecording,
     OpenTake(usize),
+    /// Compare take `k` of [`UiModel::takes`] (B) with the reviewed take (A): both play on
+    /// the one scrubber, B drawn beside A.
+    CompareTake(usize),
+    /// Back to reviewing take A alone.
+    StopCompare,
     PlayPause,
     Seek(f64),
     SetHaptics(bool),

@@ -4,7 +4,7 @@
 use egui::{CollapsingHeader, Slider, Ui};
 
 use super::model::{DisplayMode, UiAction, UiModel};
-use super::plot::force_plot;
+use super::plot::{force_plot, force_plot_labelled};
 use crate::device::mouse::MouseMapper;
 
 /// Draws the panel into `ui`, editing `model`, and returns what the user asked for this frame.
@@ -183,13 +183,41 @@ fn takes(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
                     UiAction::StartRecording
                 });
             }
+            // While reviewing (take A), each take can be picked as B to compare with it.
+            let reviewing = model.replay.is_some();
+            let mut rects = Vec::new();
             for (k, t) in model.takes.iter().enumerate() {
                 let name = t
                     .file_name()
                     .map(|n| n.to_string_lossy().into_owned())
                     .unwrap_or_default();
-                if ui.button(format!("Open {name}")).clicked() {
-                    actions.push(UiAction::OpenTake(k));
+                ui.horizontal(|ui| {
+                    let label = format!("Open {name}");
+                    let open = ui.button(&label);
+                    if open.clicked() {
+                        actions.push(UiAction::OpenTake(k));
+                    }
+                    rects.push((label, open.rect));
+                    if reviewing {
+                        let label = format!("Compare {name}");
+                        let compare = ui.button(&label);
+                        if compare.clicked() {
+                            actions.push(UiAction::CompareTake(k));
+                        }
+                        rects.push((label, compare.rect));
+                    }
+                });
+            }
+            for (label, r) in rects {
+                model
+                    .widget_rects
+                    .push((label, [r.min.x, r.min.y, r.max.x, r.max.y]));
+            }
+            if model.compare.is_some() {
+                let stop = ui.button("Stop comparing");
+                remember(model, "Stop comparing", &stop);
+                if stop.clicked() {
+                    actions.push(UiAction::StopCompare);
                 }
             }
             if let Some(r) = &mut model.replay {
@@ -211,7 +239,18 @@ fn takes(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
                 });
             }
             let names = model.hand.finger_names();
-            force_plot(ui, names, model.forces.iter().take(model.shape.n), 80.0);
+            let n = model.shape.n;
+            match &model.compare {
+                None => force_plot(ui, names, model.forces.iter().take(n), 80.0),
+                Some(b) => {
+                    // A keeps the plain labels; B's carry a "B " prefix.
+                    let a = model.reviewed.as_deref().unwrap_or("reviewed take");
+                    ui.label(format!("A: {a}"));
+                    force_plot(ui, names, model.forces.iter().take(n), 64.0);
+                    ui.label(format!("B: {}", b.name));
+                    force_plot_labelled(ui, "B ", names, b.forces.iter().take(n), 64.0);
+                }
+            }
         });
 }
 
@@ -227,6 +266,7 @@ fn view(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
             let before = model.overlays;
             let o = &mut model.overlays;
             ui.checkbox(&mut o.reference_ghosts, "Reference fingertip ghosts");
+            ui.checkbox(&mut o.ghost_hand, "Reference ghost hand (review)");
             ui.checkbox(&mut o.proxies, "Proxy spheres");
             ui.checkbox(&mut o.force_arrows, "Contact force arrows");
             ui.checkbox(&mut o.grasper_frame, "Grasper frame");

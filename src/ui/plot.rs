@@ -21,6 +21,18 @@ pub fn force_plot<'a>(
     series: impl Iterator<Item = &'a std::collections::VecDeque<f32>> + Clone,
     height: f32,
 ) {
+    force_plot_labelled(ui, "", names, series, height);
+}
+
+/// [`force_plot`] whose value labels start with `prefix` (`"B "`: "B thumb 0.52 N"), so two
+/// plots on one panel (an A/B comparison) keep distinct labels.
+pub fn force_plot_labelled<'a>(
+    ui: &mut Ui,
+    prefix: &str,
+    names: &[&str],
+    series: impl Iterator<Item = &'a std::collections::VecDeque<f32>> + Clone,
+    height: f32,
+) {
     let width = ui.available_width().max(120.0);
     let (rect, _) = ui.allocate_exact_size(Vec2::new(width, height), Sense::hover());
     let painter = ui.painter_at(rect);
@@ -52,7 +64,7 @@ pub fn force_plot<'a>(
             let name = names.get(k).copied().unwrap_or("?");
             ui.colored_label(
                 FINGER_COLOURS[k % FINGER_COLOURS.len()],
-                format!("{name} {now:.2} N"),
+                format!("{prefix}{name} {now:.2} N"),
             );
         }
         ui.weak(format!("(scale {top:.1} N)"));

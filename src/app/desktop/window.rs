@@ -2,10 +2,10 @@
 //! snapshot → renderer → swapchain image, with the egui panel drawn over it.
 //!
 //! Frame: pump the session (newest snapshot, stats), run the panel and apply its actions,
-//! build the frame from the displayed record and the IK'd hand, render it (mono straight
-//! into the swapchain image; side-by-side stereo as a multiview pass into a 2-layer image
-//! blitted into the two halves), draw the panel, present. The window never touches the
-//! loop's internals: everything goes through [`LiveSession`].
+//! build the frame with [`LiveSession::build_frame`] (IK for every hand drawn), render it
+//! (mono straight into the swapchain image; side-by-side stereo as a multiview pass into a
+//! 2-layer image blitted into the two halves), draw the panel, present. The window never
+//! touches the loop's internals: everything goes through [`LiveSession`].
 
 use std::collections::HashSet;
 use std::path::PathBuf;
@@ -26,7 +26,7 @@ use crate::device::mouse::{MouseKey, MouseMapper};
 use crate::gpu::swapchain::WindowSurface;
 use crate::gpu::{ContextOptions, GpuContext, OffscreenTarget, ValidationCounts, vk};
 use crate::render::anaglyph_pass::AnaglyphPass;
-use crate::render::{Camera, FrameDesc, Layers, Renderer, RendererOptions, SceneBinding};
+use crate::render::{Camera, FrameDesc, Renderer, RendererOptions, SceneBinding};
 use crate::ui::{DisplayMode, panel};
 
 /// Width of the control panel, logical pixels.
@@ -409,20 +409,10 @@ impl App {
             }
         }
 
-        // The scene.
-        let record = *self.session.display_record();
-        let pose = self.session.hand_pose();
-        let o = self.session.model.overlays;
-        let layers = Layers {
-            ghosts: o.reference_ghosts,
-            proxies: o.proxies,
-            force_arrows: o.force_arrows,
-            grasper_frame: o.grasper_frame,
-            friction_cones: o.friction_cones,
-            confidence_tint: o.confidence_tint,
-            ..Layers::default()
-        };
-        self.frame.build(&g.binding, &record, Some(&pose), &layers);
+        // The scene: live, or the reviewed take with its ghost hand, or takes A and B.
+        let layers = self.session.layers();
+        self.session
+            .build_frame(&mut self.frame, &g.binding, &layers);
         let (eye, target, up) = self.orbit.look_at();
         let camera = Camera {
             eye,
