@@ -202,3 +202,173 @@ fn record_review_and_shaping_samples() {
     s.stop().unwrap();
     let _ = std::fs::remove_dir_all(&opts.takes_dir);
 }
+
+/// A scene binding without meshes (no GPU needed): enough for `build_frame`'s hands.
+fn hands_only_binding(s: &LiveSession) -> graspxr::render::SceneBinding {
+    graspxr::render::SceneBinding {
+        objects: Vec::new(),
+        rig: Some(s.rig.clone()),
+        proxy_radius: 0.008,
+        arrow_m_per_n: 0.01,
+        light: Default::default(),
+    }
+}
+
+/// Mean translation of a hand's joint matrices (where the hand is drawn).
+fn hand_centre(h: &graspxr::render::frame::HandDraw) -> glam::Vec3 {
+    h.joint_matrices
+        .iter()
+        .map(|m| m.w_axis.truncate())
+        .sum::<glam::Vec3>()
+        / h.joint_matrices.len() as f32
+}
+
+#[test]
+fn two_takes_compare_in_lockstep_and_bad_takes_are_one_line_errors() {
+    use graspxr::render::frame::COMPARE_OFFSET_M;
+    use graspxr::render::{FrameDesc, Layers};
+    use graspxr::take::format::{Take, TakeWriter};
+    let opts = options("compare");
+    let mut s = LiveSession::start(&opts).unwrap();
+    wait_for_first_ticks(&mut s);
+    // Take A: 0.7 s of the hand coming down; take B: 1.4 s of it coming down and closing.
+    s.apply(vec![UiAction::StartRecording]);
+    run_for(&mut s, 0.7, |s| s.mouse().unwrap().drag(&VIEW, 0.0, 2.0));
+    s.apply(vec![UiAction::StopRecording]);
+    s.apply(vec![UiAction::StartRecording]);
+    run_for(&mut s, 1.4, |s| {
+        let m = s.mouse().unwrap();
+        m.drag(&VIEW, 1.0, 3.0);
+        m.key(MouseKey::Close, 0.016);
+    });
+    // A take of another scene, and a corrupt one, next to them (listed after the next stop).
+    let first = Take::open(&s.model.takes[0]).unwrap();
+    let mut other = first.header.clone();
+    other.scene = "another-scene".into();
+    let mut w = TakeWriter::create(opts.takes_dir.join("other-scene.gxtake"), &other).unwrap();
+    for f in &first.frames[..10] {
+        w.append(f).unwrap();
+    }
+    w.finish().unwrap();
+    std::fs::write(
+        opts.takes_dir.join("zz-corrupt.gxtake"),
+        b"not a take\nat all\n",
+    )
+    .unwrap();
+    s.apply(vec![UiAction::StopRecording]);
+    assert!(s.last_error.is_none(), "{:?}", s.last_error);
+    let names: Vec<String> = s
+        .model
+        .takes
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "live-001.gxtake",
+            "live-002.gxtake",
+            "other-scene.gxtake",
+            "zz-corrupt.gxtake"
+        ]
+    );
+    let ta = Take::open(&s.model.takes[0]).unwrap();
+    let tb = Take::open(&s.model.takes[1]).unwrap();
+    let span = |t: &Take| t.frames.last().unwrap().time_s - t.frames[0].time_s;
+    let (da, db) = (span(&ta), span(&tb));
+    assert!(db > da + 0.4, "B {db:.2} s, A {da:.2} s");
+
+    // Comparing needs a take under review.
+    s.apply(vec![UiAction::CompareTake(1)]);
+    let e = s.last_error.take().expect("an error");
+    assert!(e.contains("open a take") && !e.contains('\n'), "{e}");
+
+    s.apply(vec![UiAction::OpenTake(0)]);
+    s.pump(0.0);
+    let binding = hands_only_binding(&s);
+    let mut frame = FrameDesc::default();
+    let layers = s.layers();
+    assert!(layers.ghost_hand, "the ghost hand is on by default");
+    s.build_frame(&mut frame, &binding, &layers);
+    assert!(frame.hand.is_some());
+    assert_eq!(frame.extra_hands.len(), 1, "review: A and its ghost");
+
+    // Bad B takes: one line each, and A stays reviewed alone.
+    for (k, wanted) in [(3, "zz-corrupt"), (2, "same scene and hand")] {
+        s.apply(vec![UiAction::CompareTake(k)]);
+        let e = s.last_error.take().expect("an error");
+        assert!(e.contains(wanted) && !e.contains('\n'), "take {k}: {e}");
+        assert!(s.model.compare.is_none() && s.compare_record().is_none());
+    }
+
+    // Compare A with B: one scrubber as long as the longer take.
+    s.apply(vec![UiAction::CompareTake(1)]);
+    assert!(s.last_error.is_none(), "{:?}", s.last_error);
+    assert_eq!(s.model.compare.as_ref().unwrap().name, "live-002.gxtake");
+    let r = s.model.replay.unwrap();
+    assert!((r.duration_s - db).abs() < 1e-9, "{} vs {db}", r.duration_s);
+    let since = |s: &LiveSession| {
+        (
+            s.display_record().time_s - ta.frames[0].time_s,
+            s.compare_record().unwrap().time_s - tb.frames[0].time_s,
+        )
+    };
+    // Seeking moves both to the same time since their starts.
+    let t = da * 0.6;
+    s.apply(vec![UiAction::Seek(t)]);
+    s.pump(0.0);
+    let (a, b) = since(&s);
+    assert!(
+        (a - t).abs() < 0.002 && (b - t).abs() < 0.002,
+        "seek {t}: A {a}, B {b}"
+    );
+    // Playing advances both.
+    s.apply(vec![UiAction::PlayPause]);
+    s.pump(0.1);
+    let (a2, b2) = since(&s);
+    assert!(
+        (a2 - a - 0.1).abs() < 0.002 && (b2 - b - 0.1).abs() < 0.002,
+        "play 0.1 s: A {a} → {a2}, B {b} → {b2}"
+    );
+    // Past A's end, A holds its last frame and B goes on.
+    s.pump(da);
+    let (a3, b3) = since(&s);
+    assert!((a3 - da).abs() < 0.002, "A held at its end: {a3} of {da}");
+    assert!((b3 - (t + 0.1 + da)).abs() < 0.002, "B at {b3}");
+    let forces_b = s.model.compare.as_ref().unwrap().forces[0].len();
+    assert_eq!(
+        forces_b, 3,
+        "B's force history: one sample per pump since comparing"
+    );
+
+    // The frame: A, A's ghost, B and B's ghost, B 0.40 m along +X of where B's IK puts it.
+    s.build_frame(&mut frame, &binding, &layers);
+    assert_eq!(frame.extra_hands.len(), 3);
+    let mut alone = FrameDesc::default();
+    let mut posers = graspxr::render::frame::HandPosers::default();
+    let b_rec = *s.compare_record().unwrap();
+    alone.build_takes(&binding, &mut posers, &b_rec, None, &Layers::default());
+    let shift = hand_centre(&frame.extra_hands[1]) - hand_centre(alone.hand.as_ref().unwrap());
+    assert!(
+        (shift - glam::Vec3::new(COMPARE_OFFSET_M as f32, 0.0, 0.0)).length() < 1e-3,
+        "B's hand drawn {shift} from where its record puts it"
+    );
+    assert!(frame.extra_hands[0].alpha < 1.0 && frame.extra_hands[2].alpha < 1.0);
+
+    // Stop comparing: A alone, its own duration.
+    s.apply(vec![UiAction::StopCompare]);
+    s.pump(0.0);
+    assert!(s.model.compare.is_none() && s.compare_record().is_none());
+    let r = s.model.replay.unwrap();
+    assert!((r.duration_s - da).abs() < 1e-9 && r.position_s <= da);
+    s.build_frame(&mut frame, &binding, &layers);
+    assert_eq!(frame.extra_hands.len(), 1, "A and its ghost again");
+
+    // Live again: no ghost hand, whatever the overlay says.
+    s.close_review();
+    s.pump(0.0);
+    s.build_frame(&mut frame, &binding, &layers);
+    assert!(frame.hand.is_some() && frame.extra_hands.is_empty());
+    s.stop().unwrap();
+    let _ = std::fs::remove_dir_all(&opts.takes_dir);
+}

@@ -165,3 +165,61 @@ fn buttons_and_checkboxes_emit_their_actions() {
             .contains(&UiAction::SetDisplay(graspxr::ui::DisplayMode::Anaglyph))
     );
 }
+
+#[test]
+fn compare_controls_emit_their_actions_and_the_b_plot_shows_only_while_comparing() {
+    let mut m = tripod();
+    m.takes = vec!["out/live-001.gxtake".into(), "out/live-002.gxtake".into()];
+    m.push_forces(&[1.25, 0.5, 0.75]);
+    let mut h = harness(m);
+    // Not reviewing: no Compare buttons, no B plot.
+    assert!(h.query_by_label("Compare live-002.gxtake").is_none());
+    assert!(h.query_by_label("Open live-002.gxtake").is_some());
+
+    // Reviewing take A: each take can be compared with it.
+    h.state_mut().model.replay = Some(graspxr::ui::ReplayState {
+        duration_s: 2.0,
+        position_s: 0.0,
+        playing: false,
+    });
+    h.state_mut().model.reviewed = Some("live-001.gxtake".into());
+    h.run();
+    assert!(h.query_by_label("Stop comparing").is_none());
+    h.get_by_label("Compare live-002.gxtake").click();
+    h.run();
+    assert!(h.state().actions.contains(&UiAction::CompareTake(1)));
+    assert!(
+        h.query_by_label("B thumb 0.00 N").is_none(),
+        "no B plot yet"
+    );
+    assert!(
+        h.state()
+            .model
+            .widget_rect("Compare live-002.gxtake")
+            .is_some()
+    );
+
+    // Comparing (the app set the model): A's and B's plots, labelled, and Stop comparing.
+    let mut b = graspxr::ui::CompareView {
+        name: "live-002.gxtake".into(),
+        ..Default::default()
+    };
+    graspxr::ui::model::push_force_history(&mut b.forces, &[2.5, 0.0, 0.25], 10);
+    h.state_mut().model.compare = Some(b);
+    h.run();
+    assert!(h.query_by_label("A: live-001.gxtake").is_some());
+    assert!(h.query_by_label("B: live-002.gxtake").is_some());
+    assert!(h.query_by_label("thumb 1.25 N").is_some(), "A's plot");
+    assert!(h.query_by_label("B thumb 2.50 N").is_some(), "B's plot");
+    assert!(h.query_by_label("B middle 0.25 N").is_some());
+    h.get_by_label("Stop comparing").click();
+    h.run();
+    assert!(h.state().actions.contains(&UiAction::StopCompare));
+
+    // Compare over: B's plot is gone, A's stays.
+    h.state_mut().model.compare = None;
+    h.run();
+    assert!(h.query_by_label("B thumb 2.50 N").is_none());
+    assert!(h.query_by_label("B: live-002.gxtake").is_none());
+    assert!(h.query_by_label("thumb 1.25 N").is_some());
+}
