@@ -1,8 +1,10 @@
 //! Composition root: builds scenes, hands, devices, loops and recorders into the commands
 //! (`demo`, `export`, `bench --loop`).
 
+pub mod calibrate;
 pub mod demo;
 pub mod desktop;
+pub mod headset;
 pub mod live;
 pub mod loop_bench;
 pub mod render_bench;
