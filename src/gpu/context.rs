@@ -475,8 +475,8 @@ fn pick_device(
 ) -> Result<(vk::PhysicalDevice, u32, vk::PhysicalDeviceProperties), GpuError> {
     let devices = match only {
         Some(pd) => vec![pd],
-        // SAFETY: instance is valid.
         None => {
+            // SAFETY: instance is valid.
             unsafe { instance.enumerate_physical_devices() }.call("vkEnumeratePhysicalDevices")?
         }
     };
