@@ -210,3 +210,39 @@ fn the_panel_quad_responds_to_a_scripted_pointer_click() {
     // Nothing is clicked without the trigger: the probe run saw no actions.
     assert_eq!(probe.report["ui_actions"], serde_json::json!([]));
 }
+
+#[test]
+fn the_a_button_records_a_take_and_stops_it() {
+    let mut script = format!("{DISPLAY}\n[session]\nexit_request_at = 2.6\n");
+    for (t, pressed) in [
+        (0.0, false),
+        (0.5, true),
+        (0.6, false),
+        (1.8, true),
+        (1.9, false),
+        (2.6, false),
+    ] {
+        let buttons = if pressed { "[\"a\"]" } else { "[]" };
+        script.push_str(&format!(
+            "[[controllers.right]]\nt = {t}\ngrip = [0.3, 1.0, -0.1]\nbuttons = {buttons}\n"
+        ));
+    }
+    let run = run_headset("xr-record", &script, &["--device", "xr-controllers"]);
+    assert_eq!(run.report["recording"], false, "the second press stops it");
+    let takes_dir = run.out_dir.parent().unwrap().join("takes");
+    let takes: Vec<_> = std::fs::read_dir(&takes_dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", takes_dir.display()))
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "gxtake"))
+        .collect();
+    assert_eq!(takes.len(), 1, "{takes:?}");
+    let take = graspxr::take::format::Take::open(&takes[0]).expect("a valid take");
+    let seconds = take.frames.last().unwrap().time_s - take.frames[0].time_s;
+    // Pressed at 0.5 s and 1.8 s of script time: about 1.3 s recorded at the loop's rate.
+    assert!(seconds > 0.9 && seconds < 1.8, "{seconds:.2} s recorded");
+    assert!(
+        take.frames.len() as f64 > seconds * 1000.0,
+        "{} frames",
+        take.frames.len()
+    );
+}

@@ -29,7 +29,7 @@ use crate::gpu::commands::Frame;
 use crate::gpu::recorder::Recorder;
 use crate::gpu::{ContextOptions, GpuContext, ValidationCounts, vk};
 use crate::math::Pose;
-use crate::render::{FrameDesc, Layers, Renderer, RendererOptions, SceneBinding};
+use crate::render::{FrameDesc, Renderer, RendererOptions, SceneBinding};
 use crate::ui::{UiAction, panel};
 use crate::xr::input::{InputFrame, XrInput};
 use crate::xr::lifecycle::ExitReason;
@@ -838,20 +838,10 @@ impl FrameLoop {
         views: &[xr::View],
         world_from_stage: Pose,
     ) -> Result<(), HeadsetError> {
-        let record = *live.display_record();
-        let pose = live.hand_pose();
-        let o = live.model.overlays;
-        let layers = Layers {
-            ghosts: o.reference_ghosts,
-            proxies: o.proxies,
-            force_arrows: o.force_arrows,
-            grasper_frame: o.grasper_frame,
-            friction_cones: o.friction_cones,
-            confidence_tint: o.confidence_tint,
-            ..Layers::default()
-        };
-        self.frame
-            .build(&gfx.binding, &record, Some(&pose), &layers);
+        // Live, or a reviewed take with its ghost reference hand, or takes A and B side
+        // by side: whatever the panel shows, built the same way as on the desktop.
+        let layers = live.layers();
+        live.build_frame(&mut self.frame, &gfx.binding, &layers);
         let eye_views: Vec<_> = views
             .iter()
             .map(|v| {
