@@ -246,3 +246,54 @@ fn the_a_button_records_a_take_and_stops_it() {
         take.frames.len()
     );
 }
+
+#[test]
+fn a_tracked_index_tip_pokes_the_panel() {
+    let probe = run_headset(
+        "xr-poke-probe",
+        DISPLAY,
+        &["--device", "xr-hands", "--exit-after-frames", "5"],
+    );
+    let w = probe.report["widgets"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|w| w[0] == "σ thumb")
+        .expect("the σ thumb slider is listed")[1]
+        .clone();
+    let r = [0, 1, 2, 3].map(|i| w[i].as_f64().unwrap() as f32);
+    let panel = PanelQuad::default();
+    let on = panel.point_at_pixel([r[0] + 20.0, (r[1] + r[3]) / 2.0]);
+    let normal = panel.pose.transform_vector(DVec3::Z);
+    // In front of the panel, then touching it (4 mm in front), then back.
+    let mut script = format!("{DISPLAY}\n[session]\nexit_request_at = 2.4\n");
+    for (t, out) in [
+        (0.0, 0.06),
+        (0.9, 0.06),
+        (1.0, 0.004),
+        (1.3, 0.004),
+        (1.4, 0.06),
+        (2.4, 0.06),
+    ] {
+        let index = on + normal * out;
+        let thumb = index + DVec3::new(-0.03, -0.02, 0.02);
+        let wrist = index + DVec3::new(0.02, -0.03, 0.10);
+        script.push_str(&format!(
+            "[[hands.right]]\nt = {t}\nwrist = {}\nthumb_tip = {}\nindex_tip = {}\n",
+            v3(wrist.to_array()),
+            v3(thumb.to_array()),
+            v3(index.to_array())
+        ));
+    }
+    let run = run_headset("xr-poke", &script, &["--device", "xr-hands"]);
+    let sigma = run.report["theta_sigma"][0].as_f64().unwrap();
+    assert!(
+        sigma < 0.35,
+        "σ thumb {sigma} after a poke near the slider's low end\n{}",
+        run.report
+    );
+    assert!(
+        probe.report["theta_sigma"][0].as_f64().unwrap() > 0.49,
+        "σ thumb changed without a poke"
+    );
+}

@@ -211,7 +211,7 @@ pub fn run(system: XrSystem, opts: HeadsetOptions) -> Result<HeadsetReport, Head
 
     // The device and the live session.
     let stage_to_world = opts.world_from_stage;
-    let (mut feed, label): (Option<XrFeed>, &'static str) = (None, "");
+    let mut feed: Option<XrFeed> = None;
     let mut session_live = match opts.device {
         HeadsetDevice::Arm => LiveSession::start(&opts.live)?,
         HeadsetDevice::Hands | HeadsetDevice::Controllers => {
@@ -240,7 +240,6 @@ pub fn run(system: XrSystem, opts: HeadsetOptions) -> Result<HeadsetReport, Head
             )?
         }
     };
-    let _ = label;
     let mut audio = crate::audio::ContactAudio::live(crate::audio::AudioParams::default());
     let masses: Vec<f64> = session_live
         .scene

@@ -638,14 +638,16 @@ pub(crate) extern "system" fn sync_actions(
     })
 }
 
-/// Common checks of xrGetActionState*: the action, its type, the subaction path.
-fn state_for(
+/// The checks every per-action call shares (xrGetActionState*, haptics): the session's
+/// action sets are attached, the action is one of them and of type `ty`, and the subaction
+/// path is one it was created with. Returns the subaction slot.
+fn checked_action(
     rt: &mut Runtime,
     session: xr::Session,
-    info: &xr::ActionStateGetInfo,
+    action: xr::Action,
+    subaction: xr::Path,
     ty: xr::ActionType,
-) -> XrResult<ActState> {
-    let sh = session.into_raw();
+) -> XrResult<usize> {
     let s = rt.session(session)?;
     let attached = s
         .actions
@@ -654,7 +656,7 @@ fn state_for(
         .ok_or(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED)?;
     let a = rt
         .actions
-        .get(&info.action.into_raw())
+        .get(&action.into_raw())
         .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
     if !attached.contains(&a.set) {
         return Err(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED);
@@ -662,12 +664,22 @@ fn state_for(
     if a.ty != ty {
         return Err(xr::Result::ERROR_ACTION_TYPE_MISMATCH);
     }
-    let sub = info.subaction_path.into_raw();
+    let sub = subaction.into_raw();
     if sub != 0 && !a.subactions.contains(&sub) {
         return Err(xr::Result::ERROR_PATH_UNSUPPORTED);
     }
-    let slot = slot_of(rt, sub)?;
-    Ok(rt.sessions[&sh]
+    slot_of(rt, sub)
+}
+
+/// Common checks of xrGetActionState*, then the synced state.
+fn state_for(
+    rt: &mut Runtime,
+    session: xr::Session,
+    info: &xr::ActionStateGetInfo,
+    ty: xr::ActionType,
+) -> XrResult<ActState> {
+    let slot = checked_action(rt, session, info.action, info.subaction_path, ty)?;
+    Ok(rt.sessions[&session.into_raw()]
         .actions
         .states
         .get(&(info.action.into_raw(), slot))
@@ -885,27 +897,13 @@ fn haptic_hands(
     info: &xr::HapticActionInfo,
 ) -> XrResult<Vec<Hand>> {
     let sh = session.into_raw();
-    let s = rt.session(session)?;
-    let attached = s
-        .actions
-        .attached
-        .clone()
-        .ok_or(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED)?;
-    let a = rt
-        .actions
-        .get(&info.action.into_raw())
-        .ok_or(xr::Result::ERROR_HANDLE_INVALID)?;
-    if !attached.contains(&a.set) {
-        return Err(xr::Result::ERROR_ACTIONSET_NOT_ATTACHED);
-    }
-    if a.ty != xr::ActionType::VIBRATION_OUTPUT {
-        return Err(xr::Result::ERROR_ACTION_TYPE_MISMATCH);
-    }
-    let sub = info.subaction_path.into_raw();
-    if sub != 0 && !a.subactions.contains(&sub) {
-        return Err(xr::Result::ERROR_PATH_UNSUPPORTED);
-    }
-    let slot = slot_of(rt, sub)?;
+    let slot = checked_action(
+        rt,
+        session,
+        info.action,
+        info.subaction_path,
+        xr::ActionType::VIBRATION_OUTPUT,
+    )?;
     let mut hands: Vec<Hand> = rt.sessions[&sh]
         .actions
         .bindings
