@@ -372,6 +372,8 @@ fn run_live(args: RunArgs) -> Result<()> {
         takes_dir: args.takes,
         realtime_priority: true,
         calibration,
+        // Colocated in the headset (the drawn hand on the fingers), magnified on a desk.
+        workspace_scale: system.is_some().then_some(1.0),
     };
     if let Some(system) = system {
         let hmd_device = match device {

@@ -24,6 +24,7 @@ fn options(dir: &std::path::Path, calibration: Option<PathBuf>) -> LiveOptions {
         takes_dir: dir.join("takes"),
         realtime_priority: false,
         calibration,
+        workspace_scale: None,
     }
 }
 

@@ -23,6 +23,7 @@ fn options(tag: &str) -> LiveOptions {
         takes_dir: dir,
         realtime_priority: false,
         calibration: None,
+        workspace_scale: None,
     }
 }
 

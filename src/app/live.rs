@@ -60,6 +60,10 @@ pub struct LiveOptions {
     /// stage, so the rendered hand sits on the animator's fingers. `None`: device frame =
     /// world frame, as before. The mouse ignores it (it has no physical frame).
     pub calibration: Option<PathBuf>,
+    /// Workspace scale s of eq 4 for a haptic arm (`None`: the paper's 2.5, a small desk
+    /// workspace magnified over the scene). The headset sets 1: colocated, the drawn hand
+    /// sits on the fingers in the thimbles.
+    pub workspace_scale: Option<f64>,
 }
 
 /// Commands to the relay thread.
@@ -233,14 +237,23 @@ pub struct LiveSession {
 /// (the operator moves 1/s of the grasper, eq 4), directions ↦ R⁻¹·d — and with a correct
 /// calibration the session plays out as without one, the forces reaching the operator rotated
 /// into its frame exactly as they would reach a real arm.
+///
+/// `scale` overrides the workspace scale s (the headset's colocated 1: the arm's thimble
+/// and the drawn fingertip then coincide).
 fn calibrated_operator(
     scene: &Scene,
     hand: Morphology,
     device_to_world: Pose,
+    scale: Option<f64>,
 ) -> Result<Tick<World>, DemoError> {
     let world = World::new(scene)?;
     let shape = scene.task.shape_for(hand);
-    let pipeline = demo::pipeline_for(&world, shape, false);
+    let mut config = crate::grasp::pipeline::PipelineConfig::new(shape);
+    config.adaptation = false;
+    if let Some(s) = scale {
+        config.grasper.scale = s;
+    }
+    let pipeline = demo::pipeline_with(&world, config);
     let scale = pipeline.config().grasper.scale;
     let plan = super::script::plan(scene, &world, &shape)?;
     let to_dev = |c: glam::DVec3| {
@@ -326,15 +339,20 @@ impl LiveSession {
         };
         let shape = scene.task.shape_for(hand);
         let (tick, mouse) = match opts.device {
-            LiveDevice::Scripted => match &opts.calibration {
-                None => (demo::build_trial_for_bench(&scene, hand, &demo_opts)?, None),
-                Some(path) => {
-                    let cal = Calibration::load(path).map_err(|e| DemoError::Io {
-                        path: "--calibration".into(),
-                        why: e.to_string(),
-                    })?;
-                    let to_world = cal.device_to_world(&default_stage_to_world());
-                    (calibrated_operator(&scene, hand, to_world)?, None)
+            LiveDevice::Scripted => match (&opts.calibration, opts.workspace_scale) {
+                (None, None) => (demo::build_trial_for_bench(&scene, hand, &demo_opts)?, None),
+                (calibration, scale) => {
+                    let to_world = match calibration {
+                        Some(path) => Calibration::load(path)
+                            .map_err(|e| DemoError::Io {
+                                path: "--calibration".into(),
+                                why: e.to_string(),
+                            })?
+                            .device_to_world(&default_stage_to_world()),
+                        // Uncalibrated: the device frame is the world frame.
+                        None => Pose::IDENTITY,
+                    };
+                    (calibrated_operator(&scene, hand, to_world, scale)?, None)
                 }
             },
             LiveDevice::Mouse => {
