@@ -121,3 +121,45 @@ fn a_lost_session_ends_the_run_cleanly() {
     assert_eq!(run.report["exit"], "lost", "{}", run.text);
     assert!(run.validation_errors().is_empty(), "{}", run.text);
 }
+
+#[test]
+fn without_a_runtime_run_says_why_it_opens_the_desktop_window() {
+    let dir = scratch("xr-none");
+    let xdg = dir.join("xdg");
+    std::fs::create_dir_all(&xdg).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_graspxr"))
+        .args(["run", "--exit-after-frames", "1", "--takes"])
+        .arg(dir.join("takes"))
+        .env("XR_RUNTIME_JSON", dir.join("no-such-runtime.json"))
+        .env("XDG_RUNTIME_DIR", &xdg)
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("graspxr run:"))
+        .unwrap_or_else(|| panic!("no decision line:\n{err}"));
+    assert!(
+        line.starts_with("graspxr run: desktop window, because no OpenXR runtime answered"),
+        "{line}"
+    );
+    // No display either: a one-line error naming the fix, not a panic.
+    assert!(!out.status.success());
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.contains("cannot open a window"), "{err}");
+    // And --headset insists: it fails with the reason instead of falling back.
+    let insist = std::process::Command::new(env!("CARGO_BIN_EXE_graspxr"))
+        .args(["run", "--headset"])
+        .env("XR_RUNTIME_JSON", dir.join("no-such-runtime.json"))
+        .env("XDG_RUNTIME_DIR", &xdg)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&insist.stderr);
+    assert!(!insist.status.success());
+    assert!(
+        err.contains("no headset: no OpenXR runtime answered"),
+        "{err}"
+    );
+}
