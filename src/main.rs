@@ -399,10 +399,14 @@ fn run_live(args: RunArgs) -> Result<()> {
             .validation
             .as_ref()
             .map(|v| {
-                format!(
-                    ", Vulkan validation {} errors / {} warnings",
-                    v.errors, v.warnings
-                )
+                if v.layer_enabled {
+                    format!(
+                        ", Vulkan validation {} errors / {} warnings",
+                        v.errors, v.warnings
+                    )
+                } else {
+                    ", Vulkan validation off".to_string()
+                }
             })
             .unwrap_or_default();
         eprintln!(
