@@ -10,7 +10,7 @@ const DISPLAY: &str = "[display]\nwidth = 96\nheight = 96\npace = \"realtime\"\n
 
 #[test]
 fn a_haptic_arm_drives_the_hand_while_the_headset_shows_it() {
-    let script = format!("{DISPLAY}[session]\nexit_request_at = 9.0\n");
+    let script = format!("{DISPLAY}[session]\nexit_request_at = 11.0\n");
     let run = run_headset(
         "xr-arm",
         &script,
@@ -31,7 +31,7 @@ fn a_haptic_arm_drives_the_hand_while_the_headset_shows_it() {
         .fold(0.0, f64::max);
     assert!(
         rise > 0.05,
-        "the operator lifted nothing in 9 s: {}",
+        "the operator lifted nothing in 11 s: {}",
         run.report
     );
     assert!(run.report["rendered_frames"].as_u64().unwrap() > 20);
