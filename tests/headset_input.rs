@@ -297,3 +297,51 @@ fn a_tracked_index_tip_pokes_the_panel() {
         "σ thumb changed without a poke"
     );
 }
+
+#[test]
+fn the_thumbstick_scrolls_the_panel_under_the_aim_ray() {
+    let panel = PanelQuad::default();
+    let target = panel.point_at_pixel([340.0, 480.0]);
+    let from = DVec3::new(0.05, 1.15, 0.1);
+    let (pos, rot) = aim_at(from, target);
+    let mut script = format!("{DISPLAY}\n[session]\nexit_request_at = 2.4\n");
+    for (t, y) in [
+        (0.0, 0.0),
+        (0.8, 0.0),
+        (0.81, -1.0),
+        (1.8, -1.0),
+        (1.81, 0.0),
+        (2.4, 0.0),
+    ] {
+        script.push_str(&format!(
+            "[[controllers.right]]\nt = {t}\ngrip = {pos}\ngrip_orientation = {rot}\naim = {pos}\naim_orientation = {rot}\nthumbstick = [0.0, {y}]\n"
+        ));
+    }
+    let run = run_headset("xr-scroll", &script, &["--device", "xr-controllers"]);
+    let top = |r: &serde_json::Value| -> f64 {
+        r["widgets"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|w| w[0] == "σ thumb")
+            .map(|w| w[1][1].as_f64().unwrap())
+            .expect("σ thumb listed")
+    };
+    // ~1 s at full deflection, 600 points/s at 2 px per point: far more than 200 px.
+    let probe = run_headset(
+        "xr-scroll-probe",
+        DISPLAY,
+        &["--device", "xr-controllers", "--exit-after-frames", "5"],
+    );
+    let moved = top(&probe.report) - top(&run.report);
+    assert!(
+        moved > 200.0,
+        "the slider moved up {moved:.0} px only: {}",
+        run.report["widgets"]
+    );
+    assert_eq!(
+        run.report["ui_actions"],
+        serde_json::json!([]),
+        "scrolling clicked something"
+    );
+}

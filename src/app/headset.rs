@@ -471,7 +471,7 @@ pub fn run(system: XrSystem, opts: HeadsetOptions) -> Result<HeadsetReport, Head
                 );
                 if ok && views.len() == 2 {
                     let actions =
-                        loop_state.panel(&frame_in, &panel, &mut session_live, &mut gfx)?;
+                        loop_state.panel(dt, &frame_in, &panel, &mut session_live, &mut gfx)?;
                     for a in &actions {
                         report.ui_actions.push(format!("{a:?}"));
                     }
@@ -728,6 +728,7 @@ impl FrameLoop {
     /// records its drawing into the quad (submitted with the eyes in [`Self::render`]).
     fn panel(
         &mut self,
+        dt: f64,
         input: &InputFrame,
         quad: &PanelQuad,
         live: &mut LiveSession,
@@ -749,6 +750,7 @@ impl FrameLoop {
         // The pointer: the first hand whose aim ray hits the panel, else a poking index tip.
         let mut hit = None;
         let mut pressed = false;
+        let mut scroll = [0.0f32; 2];
         if self.panel_visible {
             for h in input.hands.iter().rev() {
                 if let Some(aim) = h.aim
@@ -756,6 +758,7 @@ impl FrameLoop {
                 {
                     hit = Some(p.px);
                     pressed = h.trigger >= 0.5;
+                    scroll = h.scroll;
                     break;
                 }
             }
@@ -783,6 +786,17 @@ impl FrameLoop {
                         modifiers: egui::Modifiers::NONE,
                     });
                     self.pointer_down = pressed;
+                }
+                // The thumbstick scrolls what the ray points at (pushed down: further down
+                // the panel), ~600 points/s at full deflection; a dead zone keeps a resting
+                // stick from drifting.
+                if scroll[1].abs() > 0.15 {
+                    raw.events.push(egui::Event::MouseWheel {
+                        unit: egui::MouseWheelUnit::Point,
+                        delta: egui::vec2(0.0, scroll[1] * 600.0 * dt as f32),
+                        phase: egui::TouchPhase::Move,
+                        modifiers: egui::Modifiers::NONE,
+                    });
                 }
                 self.last_pointer = Some(pos);
             }

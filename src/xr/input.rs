@@ -28,6 +28,8 @@ pub struct HandInput {
     pub menu: bool,
     /// The trigger crossed 0.5 upwards this frame (a pointer click).
     pub trigger_click: bool,
+    /// Thumbstick (trackpad on Vive) deflection, x right, y up, −1..1: scrolls the panel.
+    pub scroll: [f32; 2],
     /// XR_EXT_hand_tracking: tip joints when the hand is tracked.
     pub thumb_tip: Option<Pose>,
     pub index_tip: Option<Pose>,
@@ -48,6 +50,7 @@ pub struct XrInput {
     record: xr::Action<bool>,
     add_sample: xr::Action<bool>,
     menu: xr::Action<bool>,
+    scroll: xr::Action<xr::Vector2f>,
     haptic: xr::Action<xr::Haptic>,
     grip_spaces: Vec<xr::Space>,
     aim_spaces: Vec<xr::Space>,
@@ -62,7 +65,7 @@ pub struct XrInput {
 }
 
 /// (profile, [(action name, binding path)]). Action names: grip aim trigger squeeze record
-/// add_sample menu haptic.
+/// add_sample menu scroll haptic.
 fn bindings() -> Vec<(&'static str, Vec<(&'static str, String)>)> {
     let both = |a: &'static str, sub: &str| -> Vec<(&'static str, String)> {
         HANDS.iter().map(|h| (a, format!("{h}/{sub}"))).collect()
@@ -85,6 +88,7 @@ fn bindings() -> Vec<(&'static str, Vec<(&'static str, String)>)> {
     touch.push(("record", "/user/hand/left/input/x/click".into()));
     touch.push(("add_sample", "/user/hand/left/input/y/click".into()));
     touch.push(("menu", "/user/hand/left/input/menu/click".into()));
+    touch.extend(both("scroll", "input/thumbstick"));
     let mut index = Vec::new();
     common(&mut index);
     index.extend(both("trigger", "input/trigger/value"));
@@ -92,12 +96,14 @@ fn bindings() -> Vec<(&'static str, Vec<(&'static str, String)>)> {
     index.extend(both("record", "input/a/click"));
     index.extend(both("add_sample", "input/b/click"));
     index.extend(both("menu", "input/thumbstick/click"));
+    index.extend(both("scroll", "input/thumbstick"));
     let mut vive = Vec::new();
     common(&mut vive);
     vive.extend(both("trigger", "input/trigger/value"));
     vive.extend(both("squeeze", "input/squeeze/click"));
     vive.extend(both("record", "input/trackpad/click"));
     vive.extend(both("menu", "input/menu/click"));
+    vive.extend(both("scroll", "input/trackpad"));
     vec![
         ("/interaction_profiles/khr/simple_controller", simple),
         ("/interaction_profiles/oculus/touch_controller", touch),
@@ -142,6 +148,9 @@ impl XrInput {
         let menu = set
             .create_action::<bool>("menu", "Show / hide panel", &paths)
             .call("xrCreateAction")?;
+        let scroll = set
+            .create_action::<xr::Vector2f>("scroll", "Scroll the panel", &paths)
+            .call("xrCreateAction")?;
         let haptic = set
             .create_action::<xr::Haptic>("haptic", "Contact vibration", &paths)
             .call("xrCreateAction")?;
@@ -164,6 +173,7 @@ impl XrInput {
                     "record" => xr::Binding::new(&record, *path),
                     "add_sample" => xr::Binding::new(&add_sample, *path),
                     "menu" => xr::Binding::new(&menu, *path),
+                    "scroll" => xr::Binding::new(&scroll, *path),
                     _ => xr::Binding::new(&haptic, *path),
                 })
                 .collect();
@@ -210,6 +220,7 @@ impl XrInput {
             record,
             add_sample,
             menu,
+            scroll,
             haptic,
             grip_spaces,
             aim_spaces,
@@ -271,6 +282,13 @@ impl XrInput {
             h.record = edge(&self.record)?;
             h.add_sample = edge(&self.add_sample)?;
             h.menu = edge(&self.menu)?;
+            let st = self
+                .scroll
+                .state(session, path)
+                .call("xrGetActionStateVector2f")?;
+            if st.is_active {
+                h.scroll = [st.current_state.x, st.current_state.y];
+            }
             h.trigger_click = self.trigger_was[i] < 0.5 && h.trigger >= 0.5;
             self.trigger_was[i] = h.trigger;
             if let Some(tracker) = self.trackers.get(i)
