@@ -172,14 +172,14 @@ fn the_panel_quad_responds_to_a_scripted_pointer_click() {
     let target = panel.point_at_pixel([x0 + 20.0, (y0 + y1) / 2.0]);
     let from = DVec3::new(0.05, 1.15, 0.1);
     let (pos, rot) = aim_at(from, target);
-    let mut script = format!("{DISPLAY}\n[session]\nexit_request_at = 2.2\n");
+    let mut script = format!("{DISPLAY}\n[session]\nexit_request_at = 2.4\n");
     for (t, trigger) in [
         (0.0, 0.0),
         (0.99, 0.0),
         (1.0, 1.0),
-        (1.3, 1.0),
-        (1.31, 0.0),
-        (2.2, 0.0),
+        (1.5, 1.0),
+        (1.51, 0.0),
+        (2.4, 0.0),
     ] {
         script.push_str(&format!(
             "[[controllers.right]]\nt = {t}\ngrip = {pos}\ngrip_orientation = {rot}\naim = {pos}\naim_orientation = {rot}\ntrigger = {trigger}\n"
@@ -213,14 +213,16 @@ fn the_panel_quad_responds_to_a_scripted_pointer_click() {
 
 #[test]
 fn the_a_button_records_a_take_and_stops_it() {
-    let mut script = format!("{DISPLAY}\n[session]\nexit_request_at = 2.6\n");
+    // Presses are held 0.4 s: a button is read at xrSyncActions, once per frame, and a
+    // loaded 2-core machine may show only a few frames per second.
+    let mut script = format!("{DISPLAY}\n[session]\nexit_request_at = 3.0\n");
     for (t, pressed) in [
         (0.0, false),
         (0.5, true),
-        (0.6, false),
+        (0.9, false),
         (1.8, true),
-        (1.9, false),
-        (2.6, false),
+        (2.2, false),
+        (3.0, false),
     ] {
         let buttons = if pressed { "[\"a\"]" } else { "[]" };
         script.push_str(&format!(
@@ -238,8 +240,9 @@ fn the_a_button_records_a_take_and_stops_it() {
     assert_eq!(takes.len(), 1, "{takes:?}");
     let take = graspxr::take::format::Take::open(&takes[0]).expect("a valid take");
     let seconds = take.frames.last().unwrap().time_s - take.frames[0].time_s;
-    // Pressed at 0.5 s and 1.8 s of script time: about 1.3 s recorded at the loop's rate.
-    assert!(seconds > 0.9 && seconds < 1.8, "{seconds:.2} s recorded");
+    // Pressed at 0.5 s and 1.8 s of script time: about 1.3 s recorded at the loop's rate
+    // (a frame or two either way).
+    assert!(seconds > 0.8 && seconds < 1.9, "{seconds:.2} s recorded");
     assert!(
         take.frames.len() as f64 > seconds * 1000.0,
         "{} frames",
@@ -271,8 +274,8 @@ fn a_tracked_index_tip_pokes_the_panel() {
         (0.0, 0.06),
         (0.9, 0.06),
         (1.0, 0.004),
-        (1.3, 0.004),
-        (1.4, 0.06),
+        (1.5, 0.004),
+        (1.6, 0.06),
         (2.4, 0.06),
     ] {
         let index = on + normal * out;

@@ -147,7 +147,7 @@ pub enum HeadsetError {
 
 /// The session's Vulkan resources, dropped (GPU idle first) before the XR session.
 struct Gfx {
-    egui_renderer: egui_ash_renderer::Renderer<egui_ash_renderer::allocator::DefaultAllocator>,
+    egui_renderer: crate::app::panel_gpu::PanelRenderer,
     eyes: EyeChains,
     quad: Chain,
     renderer: Renderer,
@@ -281,25 +281,8 @@ pub fn run(system: XrSystem, opts: HeadsetOptions) -> Result<HeadsetReport, Head
         .map(|i| world.pose(i).translation.y)
         .collect();
     drop(world);
-    let egui_renderer = egui_ash_renderer::Renderer::with_default_allocator(
-        ctx.instance(),
-        ctx.physical_device(),
-        ctx.device().clone(),
-        egui_ash_renderer::RenderMode::DynamicRendering(egui_ash_renderer::DynamicRendering {
-            color_attachment_format: quad.format,
-            depth_attachment_format: None,
-            stencil_attachment_format: None,
-        }),
-        egui_ash_renderer::Options {
-            in_flight_frames: 1,
-            srgb_framebuffer: matches!(
-                quad.format,
-                vk::Format::R8G8B8A8_SRGB | vk::Format::B8G8R8A8_SRGB
-            ),
-            ..Default::default()
-        },
-    )
-    .map_err(|e| HeadsetError::Ui(e.to_string()))?;
+    let egui_renderer =
+        crate::app::panel_gpu::panel_renderer(&ctx, quad.format).map_err(HeadsetError::Ui)?;
     let upload_pool = crate::gpu::commands::create_pool(&ctx)?;
     let cmds = Frame::new(&ctx)?;
     let mut gfx = Gfx {
@@ -831,15 +814,14 @@ impl FrameLoop {
         let primitives = self
             .egui
             .tessellate(std::mem::take(&mut output.shapes), PANEL_PPP);
-        let to_set: Vec<_> = output.textures_delta.set.drain().collect();
-        for (id, deltas) in &to_set {
-            for delta in deltas {
-                gfx.egui_renderer
-                    .set_texture(gfx.ctx.queue_for_uploads(), gfx.upload_pool, *id, delta)
-                    .map_err(|e| HeadsetError::Ui(e.to_string()))?;
-            }
-        }
-        self.pending = Some((primitives, output.textures_delta.free.drain().collect()));
+        let to_free = crate::app::panel_gpu::upload_textures(
+            &mut gfx.egui_renderer,
+            &gfx.ctx,
+            gfx.upload_pool,
+            &mut output.textures_delta,
+        )
+        .map_err(HeadsetError::Ui)?;
+        self.pending = Some((primitives, to_free));
         Ok(actions)
     }
 

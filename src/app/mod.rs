@@ -7,6 +7,7 @@ pub mod desktop;
 pub mod headset;
 pub mod live;
 pub mod loop_bench;
+pub mod panel_gpu;
 pub mod render_bench;
 pub mod render_take;
 pub mod retarget;

@@ -86,8 +86,14 @@ impl Run {
     }
 }
 
+/// One headset run at a time per test binary: each is a real-time loop plus software
+/// rendering, and scripts time their presses in real time; several at once on two cores
+/// would starve each other's frames.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Runs `graspxr run --headset` with `args` against the runtime driven by `script` (TOML).
 pub fn run_headset(name: &str, script: &str, args: &[&str]) -> Run {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch(name);
     let manifest = manifest(&dir);
     let script_path = dir.join("script.toml");

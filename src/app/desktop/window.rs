@@ -90,7 +90,7 @@ pub enum DesktopError {
 /// Everything that exists once the window does.
 struct Gfx {
     // Drop order: surface and egui renderer before the context's last users.
-    egui_renderer: egui_ash_renderer::Renderer<egui_ash_renderer::allocator::DefaultAllocator>,
+    egui_renderer: crate::app::panel_gpu::PanelRenderer,
     surface: WindowSurface,
     stereo_target: Option<OffscreenTarget>,
     anaglyph: Option<AnaglyphPass>,
@@ -268,25 +268,8 @@ impl App {
         let world = crate::sim::World::new(&self.session.scene)?;
         let mut binding = scene_binding(&mut renderer, &world, Some(self.session.rig.clone()))?;
         apply_gltf_materials(&mut renderer, &mut binding, &self.session.scene);
-        let egui_renderer = egui_ash_renderer::Renderer::with_default_allocator(
-            ctx.instance(),
-            ctx.physical_device(),
-            ctx.device().clone(),
-            egui_ash_renderer::RenderMode::DynamicRendering(egui_ash_renderer::DynamicRendering {
-                color_attachment_format: surface.format(),
-                depth_attachment_format: None,
-                stencil_attachment_format: None,
-            }),
-            egui_ash_renderer::Options {
-                in_flight_frames: 1,
-                srgb_framebuffer: matches!(
-                    surface.format(),
-                    vk::Format::B8G8R8A8_SRGB | vk::Format::R8G8B8A8_SRGB
-                ),
-                ..Default::default()
-            },
-        )
-        .map_err(|e| DesktopError::Ui(e.to_string()))?;
+        let egui_renderer = crate::app::panel_gpu::panel_renderer(&ctx, surface.format())
+            .map_err(DesktopError::Ui)?;
         let upload_pool = crate::gpu::commands::create_pool(&ctx)?;
         let egui_ctx = egui::Context::default();
         let egui = egui_winit::State::new(
@@ -399,15 +382,13 @@ impl App {
             .egui_ctx()
             .tessellate(std::mem::take(&mut output.shapes), ppp);
         // Applied here (set) and after the frame (free); drained so nothing is left behind.
-        let to_set: Vec<_> = output.textures_delta.set.drain().collect();
-        let to_free: Vec<_> = output.textures_delta.free.drain().collect();
-        for (id, deltas) in &to_set {
-            for delta in deltas {
-                g.egui_renderer
-                    .set_texture(g.ctx.queue_for_uploads(), g.upload_pool, *id, delta)
-                    .map_err(|e| DesktopError::Ui(e.to_string()))?;
-            }
-        }
+        let to_free = crate::app::panel_gpu::upload_textures(
+            &mut g.egui_renderer,
+            &g.ctx,
+            g.upload_pool,
+            &mut output.textures_delta,
+        )
+        .map_err(DesktopError::Ui)?;
 
         // The scene: live, or the reviewed take with its ghost hand, or takes A and B.
         let layers = self.session.layers();
