@@ -21,13 +21,20 @@ use std::time::Instant;
 
 use openxr as xr;
 
+mod pointer;
+mod report;
+
+use pointer::PanelPointer;
+use report::pose_array;
+pub use report::{EyeReport, HeadsetReport};
+
 use crate::app::live::{LiveOptions, LiveSession};
 use crate::app::render_take::{apply_gltf_materials, scene_binding};
 use crate::device::HapticDevice;
 use crate::device::xr::{XrFeed, XrFingertipDevice, XrGeometry, XrHand, XrSample, XrSource};
 use crate::gpu::commands::Frame;
 use crate::gpu::recorder::Recorder;
-use crate::gpu::{ContextOptions, GpuContext, ValidationCounts, vk};
+use crate::gpu::{ContextOptions, GpuContext, vk};
 use crate::math::Pose;
 use crate::render::{FrameDesc, Renderer, RendererOptions, SceneBinding};
 use crate::ui::{UiAction, panel};
@@ -35,7 +42,6 @@ use crate::xr::input::{InputFrame, XrInput};
 use crate::xr::lifecycle::ExitReason;
 use crate::xr::panel_quad::PanelQuad;
 use crate::xr::swapchains::{Chain, EyeChains, quad_chain};
-use crate::xr::system::XrMessages;
 use crate::xr::views::{pose_from_xr, render_view};
 use crate::xr::{Lifecycle, Phase, Step, XrError, XrSystem, XrSystemOptions};
 
@@ -71,60 +77,6 @@ pub struct HeadsetOptions {
     pub report: Option<PathBuf>,
     /// OpenXR API layers to enable (the loader also reads XR_ENABLE_API_LAYERS).
     pub api_layers: Vec<String>,
-}
-
-/// What a headset run did (the report file's fields are a contract for tests and tools).
-#[derive(Clone, Debug, Default, serde::Serialize)]
-pub struct HeadsetReport {
-    pub runtime: String,
-    pub system: String,
-    pub gpu: String,
-    pub device: String,
-    pub eye_px: [u32; 2],
-    pub depth_layer: bool,
-    pub hand_tracking: bool,
-    pub frames: u64,
-    pub rendered_frames: u64,
-    /// Session states in the order they arrived.
-    pub states: Vec<String>,
-    pub exit: String,
-    pub validation: Option<ValidationCounts>,
-    pub xr_messages: XrMessages,
-    pub profiles: [Option<String>; 2],
-    /// Frame indices (counted like the runtime counts xrEndFrame) with any finger in
-    /// contact, and with a vibration applied.
-    pub contact_frames: Vec<u64>,
-    pub vibration_frames: Vec<u64>,
-    pub vibrations_applied: u64,
-    pub vibrations_stopped: u64,
-    /// Highest rise of each object above its start, metres (the lift test).
-    pub object_rise_m: Vec<(String, f64)>,
-    /// Panel actions carried out, in order (Debug form).
-    pub ui_actions: Vec<String>,
-    /// Where the panel's labelled controls are, panel pixels [min x, min y, max x, max y].
-    pub widgets: Vec<(String, [f32; 4])>,
-    pub panel_px: [u32; 2],
-    /// The last frame's eyes in the stage (position xyz, orientation xyzw) and fovs
-    /// (left, right, up, down, radians), and the world placement: what tests project with.
-    pub eyes: Vec<EyeReport>,
-    pub world_from_stage: [f64; 7],
-    /// Newest fingertip u (world) and compliant tips h̃ (world).
-    pub thumb_m: [f64; 3],
-    pub index_m: [f64; 3],
-    pub compliant_m: Vec<[f64; 3]>,
-    /// σ of each finger in the newest snapshot (θ as the loop uses it).
-    pub theta_sigma: Vec<f64>,
-    pub recording: bool,
-    pub loop_rate_hz: f64,
-    pub seconds: f64,
-    pub last_error: Option<String>,
-}
-
-#[derive(Clone, Debug, Default, serde::Serialize)]
-pub struct EyeReport {
-    pub position: [f32; 3],
-    pub orientation: [f32; 4],
-    pub fov: [f32; 4],
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -318,8 +270,7 @@ pub fn run(system: XrSystem, opts: HeadsetOptions) -> Result<HeadsetReport, Head
         lifecycle: Lifecycle::new(),
         egui: egui::Context::default(),
         frame: FrameDesc::default(),
-        pointer_down: false,
-        last_pointer: None,
+        pointer: PanelPointer::default(),
         panel_visible: true,
         last: Instant::now(),
         frames: 0,
@@ -630,11 +581,6 @@ fn wind_down(
     }
 }
 
-fn pose_array(p: &Pose) -> [f64; 7] {
-    let (q, t) = (p.rotation, p.translation);
-    [t.x, t.y, t.z, q.x, q.y, q.z, q.w]
-}
-
 /// The device's sample from this frame's input (stage frame; the right hand).
 fn sample_for(device: HeadsetDevice, input: &InputFrame) -> XrSample {
     let now = crate::device::xr::monotonic_s();
@@ -695,8 +641,7 @@ struct FrameLoop {
     lifecycle: Lifecycle,
     egui: egui::Context,
     frame: FrameDesc,
-    pointer_down: bool,
-    last_pointer: Option<egui::Pos2>,
+    pointer: PanelPointer,
     panel_visible: bool,
     last: Instant,
     frames: u64,
@@ -730,76 +675,9 @@ impl FrameLoop {
             .entry(egui::ViewportId::ROOT)
             .or_default()
             .native_pixels_per_point = Some(PANEL_PPP);
-        // The pointer: the first hand whose aim ray hits the panel, else a poking index tip.
-        let mut hit = None;
-        let mut pressed = false;
-        let mut scroll = [0.0f32; 2];
-        if self.panel_visible {
-            for h in input.hands.iter().rev() {
-                if let Some(aim) = h.aim
-                    && let Some(p) = quad.ray_hit(&aim)
-                {
-                    hit = Some(p.px);
-                    pressed = h.trigger >= 0.5;
-                    scroll = h.scroll;
-                    break;
-                }
-            }
-            if hit.is_none() {
-                for h in input.hands.iter().rev() {
-                    if let Some(tip) = h.index_tip
-                        && let Some(p) = quad.poke(tip.translation, 0.01)
-                    {
-                        hit = Some(p.px);
-                        pressed = true;
-                        break;
-                    }
-                }
-            }
-        }
-        match hit {
-            Some(px) => {
-                let pos = egui::pos2(px[0] / PANEL_PPP, px[1] / PANEL_PPP);
-                raw.events.push(egui::Event::PointerMoved(pos));
-                if pressed != self.pointer_down {
-                    raw.events.push(egui::Event::PointerButton {
-                        pos,
-                        button: egui::PointerButton::Primary,
-                        pressed,
-                        modifiers: egui::Modifiers::NONE,
-                    });
-                    self.pointer_down = pressed;
-                }
-                // The thumbstick scrolls what the ray points at (pushed down: further down
-                // the panel), ~600 points/s at full deflection; a dead zone keeps a resting
-                // stick from drifting.
-                if scroll[1].abs() > 0.15 {
-                    raw.events.push(egui::Event::MouseWheel {
-                        unit: egui::MouseWheelUnit::Point,
-                        delta: egui::vec2(0.0, scroll[1] * 600.0 * dt as f32),
-                        phase: egui::TouchPhase::Move,
-                        modifiers: egui::Modifiers::NONE,
-                    });
-                }
-                self.last_pointer = Some(pos);
-            }
-            None => {
-                if self.pointer_down
-                    && let Some(pos) = self.last_pointer
-                {
-                    raw.events.push(egui::Event::PointerButton {
-                        pos,
-                        button: egui::PointerButton::Primary,
-                        pressed: false,
-                        modifiers: egui::Modifiers::NONE,
-                    });
-                    self.pointer_down = false;
-                }
-                if self.last_pointer.take().is_some() {
-                    raw.events.push(egui::Event::PointerGone);
-                }
-            }
-        }
+        raw.events = self
+            .pointer
+            .events(input, quad, self.panel_visible, PANEL_PPP, dt);
         let mut actions = Vec::new();
         let mut output = self.egui.run_ui(raw, |root| {
             egui::CentralPanel::default().show(root, |ui| {
