@@ -11,9 +11,33 @@ use std::time::{Duration, Instant};
 struct Kill(Child);
 impl Drop for Kill {
     fn drop(&mut self) {
+        // SIGTERM first: Xvfb then removes its /tmp/.X<n>-lock (SIGKILL leaves it behind and
+        // a later run on that display number fails).
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.0.id().to_string()])
+            .status();
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(2) {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
+}
+
+/// A display number no X server holds (no lock file, no socket), from a pid-based start.
+fn free_display() -> u32 {
+    let start = 40 + std::process::id() % 50;
+    (0..200)
+        .map(|i| 40 + (start - 40 + i) % 200)
+        .find(|n| {
+            !Path::new(&format!("/tmp/.X{n}-lock")).exists()
+                && !Path::new(&format!("/tmp/.X11-unix/X{n}")).exists()
+        })
+        .expect("a free X display number between 40 and 239")
 }
 
 fn tool(name: &str) -> bool {
@@ -100,7 +124,7 @@ fn desktop_window_renders_and_answers_injected_mouse_and_panel_input() {
         tool("Xvfb") && tool("xdotool"),
         "Xvfb and xdotool are needed: scripts/test.sh installs them (apt-get install xvfb xdotool)"
     );
-    let n = 40 + std::process::id() % 50;
+    let n = free_display();
     let display = format!(":{n}");
     let socket = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
     let _xvfb = Kill(
