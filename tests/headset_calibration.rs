@@ -32,7 +32,7 @@ fn calibration_through_the_headset_recovers_a_known_transform() {
     let (hold, travel) = (1.0, 0.5);
     let mut device = format!("move_s = {travel}\n");
     let mut script = String::from(
-        "[display]\nwidth = 64\nheight = 64\npace = \"realtime\"\n[session]\nexit_request_at = 30.0\n",
+        "[display]\nwidth = 64\nheight = 64\nrate_hz = 30.0\npace = \"free\"\n[session]\nexit_request_at = 30.0\n",
     );
     for (i, p) in points.iter().enumerate() {
         device.push_str(&format!(
@@ -74,9 +74,11 @@ fn calibration_through_the_headset_recovers_a_known_transform() {
         .env("GRASPXR_XR_SCRIPT", &script_path)
         .env("GRASPXR_XR_OUT", dir.join("xr-out"))
         .env("XDG_RUNTIME_DIR", &xdg);
-    if core_validation_installed() {
-        cmd.env("XR_ENABLE_API_LAYERS", "XR_APILAYER_LUNARG_core_validation");
-    }
+    assert!(
+        core_validation_installed(),
+        "apt-get install openxr-layer-corevalidation"
+    );
+    cmd.env("XR_ENABLE_API_LAYERS", "XR_APILAYER_LUNARG_core_validation");
     let o = cmd.output().expect("graspxr calibrate runs");
     let text = format!(
         "{}{}",
@@ -85,6 +87,10 @@ fn calibration_through_the_headset_recovers_a_known_transform() {
     );
     assert!(o.status.success(), "calibrate failed:\n{text}");
     assert!(!text.contains("VALID_ERROR"), "{text}");
+    assert!(
+        text.contains("Core Validation"),
+        "the core validation layer did not load:\n{text}"
+    );
     assert!(text.contains("RMS"), "no RMS line:\n{text}");
     let cal: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();

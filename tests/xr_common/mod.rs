@@ -115,9 +115,11 @@ pub fn run_headset(name: &str, script: &str, args: &[&str]) -> Run {
         .env("XDG_RUNTIME_DIR", &xdg)
         .env("XDG_CACHE_HOME", dir.join("cache"))
         .env("RUST_LOG", "warn");
-    if core_validation_installed() {
-        cmd.env("XR_ENABLE_API_LAYERS", "XR_APILAYER_LUNARG_core_validation");
-    }
+    assert!(
+        core_validation_installed(),
+        "the OpenXR core validation layer is missing: apt-get install openxr-layer-corevalidation (scripts/test.sh does)"
+    );
+    cmd.env("XR_ENABLE_API_LAYERS", "XR_APILAYER_LUNARG_core_validation");
     let output = cmd.output().expect("graspxr runs");
     let text = format!(
         "{}{}",
@@ -128,6 +130,11 @@ pub fn run_headset(name: &str, script: &str, args: &[&str]) -> Run {
         output.status.success(),
         "graspxr run --headset failed ({}):\n{text}",
         output.status
+    );
+    // The layer announces itself when the loader puts it in the call chain.
+    assert!(
+        text.contains("Core Validation"),
+        "the core validation layer did not load:\n{text}"
     );
     let report = serde_json::from_str(
         &std::fs::read_to_string(&report).unwrap_or_else(|e| panic!("report: {e}\n{text}")),
