@@ -461,6 +461,26 @@ impl LiveSession {
         Ok(session)
     }
 
+    /// Contact sounds on the sound card (silent after one warning without one), knowing
+    /// each object's mass for the impact clicks; fixed bodies count as immovable.
+    pub fn contact_audio(&self) -> crate::audio::ContactAudio {
+        let mut audio = crate::audio::ContactAudio::live(crate::audio::AudioParams::default());
+        let masses: Vec<f64> = self
+            .scene
+            .objects
+            .iter()
+            .map(|o| {
+                if o.body == crate::sim::BodyKind::Fixed {
+                    0.0
+                } else {
+                    o.mass_kg
+                }
+            })
+            .collect();
+        audio.set_object_masses(&masses);
+        audio
+    }
+
     /// Mouse start: 12 cm above the first dynamic object, hand open.
     fn mouse_start(scene: &Scene, world: &World) -> MouseIntent {
         let target = scene

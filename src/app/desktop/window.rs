@@ -128,20 +128,7 @@ pub fn run(opts: DesktopOptions) -> Result<DesktopReport, DesktopError> {
     event_loop.set_control_flow(ControlFlow::Poll);
     let mut session = LiveSession::start(&opts.live)?;
     session.model.display = opts.display;
-    let mut audio = crate::audio::ContactAudio::live(crate::audio::AudioParams::default());
-    let masses: Vec<f64> = session
-        .scene
-        .objects
-        .iter()
-        .map(|o| {
-            if o.body == crate::sim::BodyKind::Fixed {
-                0.0
-            } else {
-                o.mass_kg
-            }
-        })
-        .collect();
-    audio.set_object_masses(&masses);
+    let audio = session.contact_audio();
     let mut app = App {
         opts,
         session,

@@ -192,20 +192,7 @@ pub fn run(system: XrSystem, opts: HeadsetOptions) -> Result<HeadsetReport, Head
             )?
         }
     };
-    let mut audio = crate::audio::ContactAudio::live(crate::audio::AudioParams::default());
-    let masses: Vec<f64> = session_live
-        .scene
-        .objects
-        .iter()
-        .map(|o| {
-            if o.body == crate::sim::BodyKind::Fixed {
-                0.0
-            } else {
-                o.mass_kg
-            }
-        })
-        .collect();
-    audio.set_object_masses(&masses);
+    let mut audio = session_live.contact_audio();
 
     // Graphics.
     let (w, h) = opts
