@@ -11,7 +11,7 @@ use super::uniforms::{DrawPush, MAX_JOINTS};
 use crate::gpu::pipeline::PipelineLayout;
 use crate::gpu::recorder::Recorder;
 use crate::gpu::shader::ShaderModule;
-use crate::gpu::{GpuContext, GpuError, Pipeline, PipelineDesc, VertexLayout, vk};
+use crate::gpu::{GpuContext, GpuError, Pipeline, VertexLayout, vk};
 
 pub fn skinned_layout() -> VertexLayout {
     VertexLayout {
@@ -40,28 +40,12 @@ impl HandPass {
     ) -> Result<Self, GpuError> {
         let shader = ShaderModule::embedded(ctx, "hand")?;
         let make = |blend: bool| {
-            Pipeline::new(
-                ctx,
-                &PipelineDesc {
-                    vertex: (&shader, c"vs_main"),
-                    fragment: Some((&shader, c"fs_main")),
-                    vertex_layout: &skinned_layout(),
-                    layout,
-                    colour_format: Some(fmt.colour),
-                    depth_format: fmt.depth,
-                    samples: fmt.samples,
-                    view_mask: fmt.view_mask,
-                    blend,
-                    depth_test: true,
-                    depth_write: !blend,
-                    depth_bias: None,
-                    cull: if blend {
-                        vk::CullModeFlags::BACK
-                    } else {
-                        vk::CullModeFlags::NONE
-                    },
-                },
-            )
+            let cull = if blend {
+                vk::CullModeFlags::BACK
+            } else {
+                vk::CullModeFlags::NONE
+            };
+            fmt.pipeline(ctx, layout, &shader, &skinned_layout(), blend, cull)
         };
         Ok(Self {
             opaque: make(false)?,

@@ -10,7 +10,7 @@ use super::uniforms::DrawPush;
 use crate::gpu::pipeline::PipelineLayout;
 use crate::gpu::recorder::Recorder;
 use crate::gpu::shader::ShaderModule;
-use crate::gpu::{GpuContext, GpuError, Pipeline, PipelineDesc, vk};
+use crate::gpu::{GpuContext, GpuError, Pipeline, vk};
 
 pub struct OverlayPass {
     opaque: Pipeline,
@@ -25,23 +25,13 @@ impl OverlayPass {
     ) -> Result<Self, GpuError> {
         let shader = ShaderModule::embedded(ctx, "overlay")?;
         let make = |blend: bool| {
-            Pipeline::new(
+            fmt.pipeline(
                 ctx,
-                &PipelineDesc {
-                    vertex: (&shader, c"vs_main"),
-                    fragment: Some((&shader, c"fs_main")),
-                    vertex_layout: &rigid_layout(),
-                    layout,
-                    colour_format: Some(fmt.colour),
-                    depth_format: fmt.depth,
-                    samples: fmt.samples,
-                    view_mask: fmt.view_mask,
-                    blend,
-                    depth_test: true,
-                    depth_write: !blend,
-                    depth_bias: None,
-                    cull: vk::CullModeFlags::NONE,
-                },
+                layout,
+                &shader,
+                &rigid_layout(),
+                blend,
+                vk::CullModeFlags::NONE,
             )
         };
         Ok(Self {

@@ -21,7 +21,9 @@ use crate::gpu::image::{Image, ImageDesc, Sampler, Texture};
 use crate::gpu::memory::Location;
 use crate::gpu::pipeline::PipelineLayout;
 use crate::gpu::recorder::{ColourAttachment, DepthAttachment, Recorder};
+use crate::gpu::shader::ShaderModule;
 use crate::gpu::{Buffer, GpuContext, OffscreenTarget, RenderTarget, vk};
+use crate::gpu::{GpuError, Pipeline, PipelineDesc, VertexLayout};
 use crate::hand::SkinnedMesh;
 use std::time::{Duration, Instant};
 
@@ -58,6 +60,39 @@ pub struct MainFormat {
     pub depth: vk::Format,
     pub samples: vk::SampleCountFlags,
     pub view_mask: u32,
+}
+
+impl MainFormat {
+    /// A main-pass pipeline for `shader`'s `vs_main`/`fs_main` in this format, depth-tested.
+    /// Blended pipelines do not write depth: translucent draws come after every opaque one.
+    pub(crate) fn pipeline(
+        &self,
+        ctx: &GpuContext,
+        layout: &PipelineLayout,
+        shader: &ShaderModule,
+        vertex_layout: &VertexLayout,
+        blend: bool,
+        cull: vk::CullModeFlags,
+    ) -> Result<Pipeline, GpuError> {
+        Pipeline::new(
+            ctx,
+            &PipelineDesc {
+                vertex: (shader, c"vs_main"),
+                fragment: Some((shader, c"fs_main")),
+                vertex_layout,
+                layout,
+                colour_format: Some(self.colour),
+                depth_format: self.depth,
+                samples: self.samples,
+                view_mask: self.view_mask,
+                blend,
+                depth_test: true,
+                depth_write: !blend,
+                depth_bias: None,
+                cull,
+            },
+        )
+    }
 }
 
 /// Pipelines and multisampled attachments for one target shape.

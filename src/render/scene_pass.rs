@@ -7,7 +7,7 @@ use super::uniforms::DrawPush;
 use crate::gpu::pipeline::PipelineLayout;
 use crate::gpu::recorder::Recorder;
 use crate::gpu::shader::ShaderModule;
-use crate::gpu::{GpuContext, GpuError, Pipeline, PipelineDesc, VertexLayout, vk};
+use crate::gpu::{GpuContext, GpuError, Pipeline, VertexLayout, vk};
 
 pub fn rigid_layout() -> VertexLayout {
     VertexLayout {
@@ -31,23 +31,13 @@ impl ScenePass {
         fmt: &MainFormat,
     ) -> Result<Self, GpuError> {
         let shader = ShaderModule::embedded(ctx, "scene")?;
-        let pipeline = Pipeline::new(
+        let pipeline = fmt.pipeline(
             ctx,
-            &PipelineDesc {
-                vertex: (&shader, c"vs_main"),
-                fragment: Some((&shader, c"fs_main")),
-                vertex_layout: &rigid_layout(),
-                layout,
-                colour_format: Some(fmt.colour),
-                depth_format: fmt.depth,
-                samples: fmt.samples,
-                view_mask: fmt.view_mask,
-                blend: false,
-                depth_test: true,
-                depth_write: true,
-                depth_bias: None,
-                cull: vk::CullModeFlags::BACK,
-            },
+            layout,
+            &shader,
+            &rigid_layout(),
+            false,
+            vk::CullModeFlags::BACK,
         )?;
         Ok(Self { pipeline })
     }

@@ -358,7 +358,7 @@ pub fn run(system: XrSystem, opts: HeadsetOptions) -> Result<HeadsetReport, Head
                 for (i, v) in vib.iter().enumerate() {
                     let amp = if v.stop { 0.0 } else { v.amplitude };
                     input.vibrate(&session, i, amp, period)?;
-                    if amp > 0.0 && !report.vibration_frames.contains(&loop_state.frames) {
+                    if amp > 0.0 && report.vibration_frames.last() != Some(&loop_state.frames) {
                         report.vibration_frames.push(loop_state.frames);
                     }
                 }
