@@ -6,12 +6,15 @@ set -euo pipefail
 
 # Build: a C toolchain for -sys crates and pkg-config; ALSA headers for kira's cpal backend.
 GRASPXR_BUILD_PACKAGES=(gcc pkg-config libasound2-dev)
-# Tests and runtime: the Vulkan loader, lavapipe (Mesa's CPU Vulkan driver) and the Khronos
-# validation layer, for the renderer and its tests (render/, gpu/).
-# The desktop-window test runs the real window in Xvfb and injects input with xdotool.
+# What the main job (`graspxr demo`) uses at run time: the Vulkan loader and lavapipe (Mesa's
+# CPU Vulkan driver) to render its frames, the Khronos validation layer so a debug build's
+# frames are validated. On a machine with a GPU the vendor's driver is used instead of lavapipe.
+GRASPXR_RUN_PACKAGES=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers)
+# Tests: what the main job uses (the renderer's tests run on lavapipe with validation), plus:
+# the desktop-window test runs the real window in Xvfb and injects input with xdotool.
 # The headset mode's tests run the app's OpenXR path through the Khronos loader and its core
 # validation layer against the project's own headless runtime (xr-runtime/).
-GRASPXR_TEST_PACKAGES=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers xvfb xdotool
+GRASPXR_TEST_PACKAGES=("${GRASPXR_RUN_PACKAGES[@]}" xvfb xdotool
     libopenxr-loader1 openxr-layer-corevalidation)
 
 graspxr_missing_packages() {

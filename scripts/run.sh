@@ -5,6 +5,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/deps.sh
 graspxr_ensure_rust
-graspxr_install_packages "${GRASPXR_BUILD_PACKAGES[@]}"
+graspxr_install_packages "${GRASPXR_BUILD_PACKAGES[@]}" "${GRASPXR_RUN_PACKAGES[@]}"
 cargo build --release --locked
 exec ./target/release/graspxr demo "$@"

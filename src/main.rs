@@ -256,8 +256,10 @@ struct BenchArgs {
     /// Run only the proxy case on this mesh (.obj, .gltf, .glb), scaled to fit 8 cm.
     #[arg(long, value_name = "FILE")]
     mesh: Option<PathBuf>,
-    /// With --mesh: drop degenerate (zero-area) triangles instead of refusing the file.
-    #[arg(long)]
+    /// Accepted for old scripts: degenerate (zero-area) triangles are now dropped with a
+    /// warning wherever meshes load.
+    #[arg(long, hide = true)]
+    #[allow(dead_code, reason = "kept so scripts that pass it still parse")]
     drop_degenerate: bool,
     /// Seconds of simulated haptic updates per proxy case (1 kHz).
     #[arg(long, default_value_t = 20.0)]
@@ -860,7 +862,7 @@ fn bench(args: BenchArgs) -> Result<()> {
         anyhow::bail!("--seconds must be a positive number of seconds, got {seconds}");
     }
     let report = if let Some(path) = &args.mesh {
-        let (mut mesh, _) = graspxr::geom::load::load_mesh_with(path, args.drop_degenerate)
+        let (mut mesh, _) = graspxr::geom::load::load_mesh_with(path, true)
             .with_context(|| format!("cannot benchmark {}", path.display()))?;
         mesh.fit_to_size(0.08);
         let name = path.display().to_string();

@@ -337,3 +337,36 @@ fn shared_assets_load_when_present() {
     assert!(cube.is_closed());
     assert!((cube.signed_volume() - 1.0).abs() < 1e-9);
 }
+
+/// A scanned object's handful of slivers (issue 9: a YCB model was refused for 6 zero-area
+/// triangles out of 16k) is dropped on load, leaving the closed surface it was; a file that
+/// is nothing but slivers is still refused, and so is strict loading.
+#[test]
+fn degenerate_triangles_are_dropped_and_the_surface_kept() {
+    let dir = temp_dir("slivers");
+    // The cube plus a repeated-vertex triangle, a collinear one (on an edge) and a
+    // zero-area one whose corners are all distinct corners of one face diagonal.
+    let slivers =
+        format!("{CUBE_OBJ}f 1 1 2\nf 1 2 2\nv 0.5 0 0\nf 1 9 2\nf 2 2 3\nf 7 7 7\nf 3 4 4\n");
+    let path = write(&dir, "scanned.obj", slivers);
+    let (mesh, dropped) = graspxr::geom::load::load_mesh_with(&path, true).unwrap();
+    assert_eq!(dropped, 6);
+    assert_eq!(
+        mesh.triangles.len(),
+        12,
+        "the cube's own 12 triangles remain"
+    );
+    assert!(
+        mesh.is_closed(),
+        "dropping slivers leaves the surface closed"
+    );
+    let plain = load_mesh(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(plain.triangles.len(), 12);
+    let strict = graspxr::geom::load::load_mesh_with(&path, false)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        strict.contains("scanned.obj") && strict.contains("6 of 18 triangles are degenerate"),
+        "{strict}"
+    );
+}

@@ -10,9 +10,7 @@ use render_common::*;
 
 #[test]
 fn anaglyph_takes_red_from_the_left_eye_and_cyan_from_the_right() {
-    let Some(ctx) = context("render_anaglyph") else {
-        return;
-    };
+    let ctx = context("render_anaglyph");
     let (world, records) = lift_records(6000, 25);
     let (held, _) = contact_and_free(&records);
     let mut fx = Fixture::new(ctx.clone(), &world);

@@ -13,9 +13,7 @@ use render_common::*;
 
 #[test]
 fn linear_grey_is_srgb_encoded_and_a_texture_colours_a_sphere() {
-    let Some(ctx) = context("render_colour") else {
-        return;
-    };
+    let ctx = context("render_colour");
     let mut renderer = Renderer::new(&ctx, RendererOptions::default()).unwrap();
     let (w, h) = (64, 64);
     let target = OffscreenTarget::new(&ctx, w, h, 1).unwrap();

@@ -10,9 +10,7 @@ use render_common::*;
 
 #[test]
 fn proxy_spheres_land_within_2px_of_the_projected_fingertips() {
-    let Some(ctx) = context("render_fingertips") else {
-        return;
-    };
+    let ctx = context("render_fingertips");
     let (world, records) = lift_records(6000, 25);
     let (held, free) = contact_and_free(&records);
     let mut fx = Fixture::new(ctx.clone(), &world);

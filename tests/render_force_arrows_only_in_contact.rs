@@ -9,9 +9,7 @@ use render_common::*;
 
 #[test]
 fn force_arrows_appear_only_when_in_contact() {
-    let Some(ctx) = context("render_force_arrows") else {
-        return;
-    };
+    let ctx = context("render_force_arrows");
     let (world, records) = lift_records(6000, 25);
     let (held, free) = contact_and_free(&records);
     let mut fx = Fixture::new(ctx.clone(), &world);

@@ -94,9 +94,7 @@ fn write_textured_cube(path: &std::path::Path) {
 
 #[test]
 fn a_textured_gltf_object_shows_its_texture() {
-    let Some(ctx) = context("render_gltf_textures") else {
-        return;
-    };
+    let ctx = context("render_gltf_textures");
     let dir = std::env::temp_dir().join(format!("graspxr-gltf-tex-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     write_textured_cube(&dir.join("cube.glb"));

@@ -53,9 +53,7 @@ fn compare(name: &str, w: u32, h: u32, px: &[u8]) {
 
 #[test]
 fn lift_scene_matches_golden_mono_and_stereo() {
-    let Some(ctx) = context("render_golden") else {
-        return;
-    };
+    let ctx = context("render_golden");
     let (world, records) = lift_records(6000, 25);
     let (held, _) = contact_and_free(&records);
     let mut fx = Fixture::new(ctx.clone(), &world);

@@ -13,9 +13,7 @@ use render_common::*;
 
 #[test]
 fn a_wrapped_two_layer_image_gets_the_same_pixels_as_the_offscreen_path() {
-    let Some(ctx) = context("render_wrapped_image") else {
-        return;
-    };
+    let ctx = context("render_wrapped_image");
     let (world, records) = lift_records(6000, 25);
     let (held, _) = contact_and_free(&records);
     let mut fx = Fixture::new(ctx.clone(), &world);

@@ -28,9 +28,7 @@ fn greenness(px: &[u8]) -> f64 {
 
 #[test]
 fn overlay_layers_switch_per_frame_and_the_tint_follows_confidence() {
-    let Some(ctx) = context("render_overlay_toggles") else {
-        return;
-    };
+    let ctx = context("render_overlay_toggles");
     let (world, records) = lift_records(6000, 25);
     let (held, _) = contact_and_free(&records);
     let mut fx = Fixture::new(ctx.clone(), &world);

@@ -8,9 +8,7 @@ use render_common::*;
 
 #[test]
 fn replay_of_300_frames_has_zero_validation_messages() {
-    let Some(ctx) = context("render_replay_validation") else {
-        return;
-    };
+    let ctx = context("render_replay_validation");
     // 300 frames at 60 fps of take time: 5 s of the lift trial.
     let (world, records) = lift_records(7500, 25);
     assert_eq!(records.len(), 300);

@@ -66,9 +66,7 @@ fn takes_frame(
 
 #[test]
 fn ghost_hand_is_translucent_on_the_reference_tips_and_b_sits_beside_a() {
-    let Some(ctx) = context("render_review_ghost_and_ab") else {
-        return;
-    };
+    let ctx = context("render_review_ghost_and_ab");
     let (world, records) = lift_records(6000, 25);
     let (held, free) = contact_and_free(&records);
     let mut fx = Fixture::new(ctx.clone(), &world);

@@ -98,9 +98,7 @@ fn check(fx: &mut Fixture, rig: HandRig, record: &graspxr::record::TickRecord, w
 
 #[test]
 fn gpu_skinned_hands_cover_their_cpu_skinned_vertices() {
-    let Some(ctx) = context("render_skinned_hand") else {
-        return;
-    };
+    let ctx = context("render_skinned_hand");
     let (world, records) = lift_records(6000, 25);
     let (held, _) = contact_and_free(&records);
     let mut fx = Fixture::new(ctx.clone(), &world);

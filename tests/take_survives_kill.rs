@@ -14,8 +14,13 @@ use take_common::*;
 
 const CHILD_ENV: &str = "GRASPXR_TAKE_KILL_CHILD";
 const CHILD_TEST: &str = "child_records_until_killed";
+/// The child never records longer than this; the parent kills it after ~2 s of recording.
+const CHILD_CAP_S: f64 = 120.0;
+/// How long the parent waits for the child's second chunk before failing.
+const CHUNKS_TIMEOUT: Duration = Duration::from_secs(60);
 
-/// Child mode: records at ~1500 Hz of wall-clock time for ~3 s (the parent kills it first).
+/// Child mode: records at ~1500 Hz of wall-clock time until the parent kills it (which it
+/// does once two chunks are on disk; the 120 s cap only ends an orphaned child).
 /// Without the env var this is a no-op, so a plain `cargo test` passes it.
 #[test]
 fn child_records_until_killed() {
@@ -28,7 +33,7 @@ fn child_records_until_killed() {
     println!("RECORDING");
     let start = Instant::now();
     let mut dropped = 0u64;
-    for tick in 0..(3.0 * RATE_HZ) as u64 {
+    for tick in 0..(CHILD_CAP_S * RATE_HZ) as u64 {
         let due = start + Duration::from_secs_f64(tick as f64 / RATE_HZ);
         if let Some(wait) = due.checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
@@ -58,7 +63,20 @@ fn take_survives_sigkill() {
     let mut lines = BufReader::new(stdout).lines();
     let started = lines.any(|l| l.is_ok_and(|l| l.contains("RECORDING")));
     assert!(started, "child never started recording");
-    std::thread::sleep(Duration::from_secs_f64(2.6));
+    // Kill mid-take once the reader sees at least two synced one-second chunks (a condition,
+    // not a guess at how long the child takes on a loaded machine).
+    let t0 = Instant::now();
+    let seen = loop {
+        let frames = Take::open(&path).map_or(0, |t| t.frames.len());
+        if frames as f64 >= 2.0 * RATE_HZ {
+            break frames;
+        }
+        assert!(
+            t0.elapsed() < CHUNKS_TIMEOUT,
+            "the child wrote only {frames} frames in {CHUNKS_TIMEOUT:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
     child.kill().expect("SIGKILL the child");
     let status = child.wait().expect("reap the child");
     assert!(
@@ -75,8 +93,8 @@ fn take_survives_sigkill() {
     );
     assert!(take.truncated, "no end marker after a kill");
     assert!(
-        n as f64 >= 1.5 * RATE_HZ,
-        "only {n} frames survived 2.6 s of recording"
+        n >= seen,
+        "{n} frames survived the kill, but {seen} were readable before it"
     );
     assert_eq!(n % 1500, 0, "whole one-second chunks only");
     for (i, r) in take.frames.iter().enumerate() {

@@ -16,15 +16,22 @@ use std::collections::HashMap;
 use std::path::Path;
 
 /// Loads a mesh, choosing the format from the extension (case-insensitive), welds exact
-/// duplicate positions and validates the result with [`TriMesh::new`]. Units are whatever
-/// the file uses (glTF is metres by specification); callers rescale with
-/// [`TriMesh::fit_to_size`] if needed.
+/// duplicate positions, drops zero-area / repeated-vertex triangles with a one-line warning
+/// and validates the result with [`TriMesh::new`]. Units are whatever the file uses (glTF is
+/// metres by specification); callers rescale with [`TriMesh::fit_to_size`] if needed.
+///
+/// Slivers are dropped rather than refused because scanned objects (the YCB set the grasping
+/// community shares) carry a handful of them among thousands of triangles: they have no area,
+/// so removing them changes neither the surface the proxies touch nor its inside/outside.
+/// What does change the geometry's meaning (non-finite vertices, indices out of range, no
+/// triangles at all, or only degenerate ones) is still refused.
 pub fn load_mesh(path: &Path) -> Result<TriMesh, MeshError> {
-    load_mesh_with(path, false).map(|(mesh, _)| mesh)
+    load_mesh_with(path, true).map(|(mesh, _)| mesh)
 }
 
-/// Like [`load_mesh`]; with `drop_degenerate`, zero-area triangles are removed (and counted)
-/// instead of refusing the file, for scanned assets with a few slivers.
+/// Like [`load_mesh`], returning how many degenerate triangles were dropped; with
+/// `drop_degenerate = false` any degenerate triangle refuses the file (for checking that a
+/// generated or cleaned asset has none).
 pub fn load_mesh_with(path: &Path, drop_degenerate: bool) -> Result<(TriMesh, usize), MeshError> {
     let ext = path
         .extension()
@@ -46,18 +53,43 @@ pub fn load_mesh_with(path: &Path, drop_degenerate: bool) -> Result<(TriMesh, us
             "the file contains no triangles; export the object's mesh (not only points, lines or an empty scene)",
         ));
     }
-    let (vertices, mut triangles) = weld_exact(vertices, triangles);
-    let dropped = if drop_degenerate {
-        super::mesh::remove_degenerate(&vertices, &mut triangles)
+    let (vertices, triangles) = weld_exact(vertices, triangles);
+    let name = path.display().to_string();
+    let (triangles, dropped) = if drop_degenerate {
+        drop_slivers(&vertices, triangles)
     } else {
-        0
+        (triangles, 0)
     };
     if dropped > 0 {
-        log::warn!("{}: dropped {dropped} degenerate triangles", path.display());
+        log::warn!(
+            "{name}: dropped {dropped} degenerate (zero-area or repeated-vertex) triangles of {}; the surface is unchanged",
+            triangles.len() + dropped
+        );
     }
-    let mut mesh = TriMesh::new(vertices, triangles, path.display().to_string())?;
+    let mut mesh = TriMesh::new(vertices, triangles, name)?;
     mesh.orient_components_outward();
     Ok((mesh, dropped))
+}
+
+/// Removes degenerate triangles unless that would leave none (then the soup is returned as
+/// it was, so validation refuses it with the count and the first offender), and only once
+/// the indices and vertices are known good (so those errors keep the file's own numbers).
+fn drop_slivers(vertices: &[DVec3], triangles: Vec<[u32; 3]>) -> (Vec<[u32; 3]>, usize) {
+    let valid = vertices.iter().all(|v| v.is_finite())
+        && triangles
+            .iter()
+            .flatten()
+            .all(|&i| (i as usize) < vertices.len());
+    if !valid {
+        return (triangles, 0);
+    }
+    let mut kept = triangles.clone();
+    let dropped = super::mesh::remove_degenerate(vertices, &mut kept);
+    if kept.is_empty() {
+        (triangles, 0)
+    } else {
+        (kept, dropped)
+    }
 }
 
 fn load_error(path: &Path, message: impl Into<String>) -> MeshError {

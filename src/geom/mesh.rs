@@ -234,7 +234,7 @@ fn is_degenerate(vertices: &[DVec3], &[a, b, c]: &[u32; 3], diag2: f64) -> bool 
 }
 
 /// Removes degenerate triangles (as [`TriMesh::new`] defines them) and returns how many went.
-/// For callers that choose to accept scanned assets with a few slivers (`--drop-degenerate`).
+/// Mesh loading does this for every file (scanned assets carry a few slivers).
 pub fn remove_degenerate(vertices: &[DVec3], triangles: &mut Vec<[u32; 3]>) -> usize {
     let (lo, hi) = vertices
         .iter()

@@ -1,5 +1,7 @@
 //! Buffers: host-visible ones written in place (per-frame uniforms, joint matrices,
 //! readback) and device-local ones filled once through a staging copy (meshes).
+#![allow(unsafe_code)] // the Vulkan zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::commands::one_shot;
 use super::context::{GpuContext, Shared};

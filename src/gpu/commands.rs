@@ -1,5 +1,7 @@
 //! Command buffers: a reusable per-frame [`Frame`] (command buffer + fence) and one-shot
 //! submissions for uploads; synchronization2 barrier helpers.
+#![allow(unsafe_code)] // the Vulkan zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::context::{GpuContext, Shared};
 use super::{GpuError, VkResultExt};

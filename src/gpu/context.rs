@@ -6,6 +6,8 @@
 //! and finally a CPU implementation (lavapipe, what tests and CI use). The Khronos
 //! validation layer is on in debug builds and tests (override with `GRASPXR_VALIDATION=0/1`);
 //! its messages go to `log` and are counted ([`super::validation`]).
+#![allow(unsafe_code)] // the Vulkan zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::validation::{self, Counters, ValidationCounts};
 use super::{GpuError, VkResultExt};

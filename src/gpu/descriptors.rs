@@ -1,5 +1,7 @@
 //! Descriptor set layouts, a pool and set updates: the small subset the renderer needs
 //! (uniform/storage buffers, combined image samplers).
+#![allow(unsafe_code)] // the Vulkan zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::context::{GpuContext, Shared};
 use super::{GpuError, VkResultExt};

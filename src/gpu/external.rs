@@ -3,6 +3,8 @@
 //! The runtime creates, owns and destroys those images; the renderer only needs a view to
 //! resolve into. The view holds the device alive and is destroyed before the swapchain is
 //! (its owner drops the views first, after the GPU is idle).
+#![allow(unsafe_code)] // the Vulkan zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::context::{GpuContext, Shared};
 use super::image::create_view;

@@ -1,5 +1,7 @@
 //! Images the GPU layer owns (attachments, shadow maps, textures) with one view each.
 //! Views are 2D arrays whenever `layers > 1`, so one multiview pass writes both eyes.
+#![allow(unsafe_code)] // the Vulkan zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::buffer::Buffer;
 use super::commands::{image_barrier, one_shot};

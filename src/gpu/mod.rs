@@ -5,9 +5,9 @@
 //! [`RenderTarget`]s it does not own: the offscreen target here, and later a window
 //! swapchain image or an OpenXR swapchain image (2-layer array) wrapped the same way.
 //!
-//! `unsafe` is allowed for this module only (the crate denies it in Cargo.toml `[lints]`); every `unsafe` block carries a
+//! `unsafe` is allowed only in the files of this module that call Vulkan (the crate denies it
+//! in Cargo.toml `[lints]`); each opts in itself and denies `unsafe` blocks without a
 //! `// SAFETY:` comment saying why the Vulkan rules hold.
-#![allow(unsafe_code)] // the Vulkan zone (DESIGN §2)
 
 pub mod buffer;
 pub mod commands;

@@ -1,5 +1,7 @@
 //! An offscreen target that owns its colour image (N layers) and reads it back to host
 //! memory as RGBA8: `graspxr render`, tests and the benchmark draw into it.
+#![allow(unsafe_code)] // the Vulkan zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::buffer::Buffer;
 use super::context::GpuContext;

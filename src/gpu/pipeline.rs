@@ -3,6 +3,8 @@
 //! A pipeline is made for the formats, sample count and view mask of the pass that uses
 //! it (`VkPipelineRenderingCreateInfo`), so the mono and the multiview stereo renderer are
 //! the same code with a different [`PipelineDesc::view_mask`].
+#![allow(unsafe_code)] // the Vulkan zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::context::{GpuContext, Shared};
 use super::descriptors::SetLayout;

@@ -1,6 +1,8 @@
 //! Safe command recording: the calls the render passes make, each taking the resources it
 //! binds by reference so their handles are alive while recording. The validation layer
 //! checks the rest (compatibility of pipelines, sets and attachments) in tests.
+#![allow(unsafe_code)] // the Vulkan zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::buffer::Buffer;
 use super::commands::image_barrier;

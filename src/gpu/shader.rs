@@ -1,4 +1,6 @@
 //! SPIR-V modules compiled from `shaders/*.wgsl` by build.rs (naga), embedded in the binary.
+#![allow(unsafe_code)] // the Vulkan zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::context::{GpuContext, Shared};
 use super::{GpuError, VkResultExt};

@@ -7,6 +7,8 @@
 //! not its bottleneck, the real-time loop runs elsewhere). Semaphores: one "acquired" per
 //! frame (reused only after the fence wait), one "rendered" per swapchain image (the
 //! presentation engine may still hold it after the fence).
+#![allow(unsafe_code)] // the Vulkan zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::buffer::Buffer;
 use super::commands::{Frame, image_barrier};

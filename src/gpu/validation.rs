@@ -1,6 +1,8 @@
 //! The debug-utils messenger: routes validation-layer and driver messages to `log` and
 //! counts errors and warnings, so tests can assert a run produced none (DESIGN §5: "a test
 //! fails on any validation error").
+#![allow(unsafe_code)] // the Vulkan zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use ash::vk;
 use std::ffi::CStr;

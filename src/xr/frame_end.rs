@@ -1,6 +1,8 @@
 //! xrEndFrame with the frame's layers: the eyes' projection layer, each view's depth
 //! chained (XR_KHR_composition_layer_depth) when there is a depth swapchain, and the panel
 //! quad. Raw structs, because the openxr crate's layer builders do not chain depth infos.
+#![allow(unsafe_code)] // the OpenXR interop zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::XrError;
 use super::panel_quad::PanelQuad;

@@ -9,10 +9,10 @@
 //! panel on a quad layer ([`panel_quad`]). Nothing here touches the loop's internals: the
 //! headset app (`app::headset`) reads snapshots like the desktop window does.
 //!
-//! `unsafe` is allowed here (the OpenXR/Vulkan interop zone, DESIGN §2): raw handles cross
-//! between the openxr and ash crates, and the depth layer is chained by pointer. Every
-//! block carries a `// SAFETY:` line.
-#![allow(unsafe_code)] // the OpenXR interop zone (DESIGN §2)
+//! `unsafe` is allowed only in the files that call the FFI (the OpenXR/Vulkan interop zone,
+//! DESIGN §2: `system`, `vulkan`, `frame_end`), where raw handles cross between the openxr and
+//! ash crates and the depth layer is chained by pointer; each of those files opts in itself
+//! and denies `unsafe` blocks without a `// SAFETY:` line.
 
 pub mod frame_end;
 pub mod input;

@@ -5,6 +5,8 @@
 //! (depth for the compositor's reprojection), XR_EXT_debug_utils (runtime and validation-
 //! layer messages are counted and logged, so tests can demand zero), and
 //! XR_KHR_convert_timespec_time (XrTime ↔ the monotonic clock the loop uses).
+#![allow(unsafe_code)] // the OpenXR interop zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::{XrError, XrResultExt};
 use openxr as xr;

@@ -4,6 +4,8 @@
 //! extensions its compositor needs and picks the GPU the headset is attached to. The app's
 //! create infos (layers incl. validation, features, queues) go through unchanged, so
 //! [`crate::gpu::GpuContext::with_creator`] keeps one code path for checks and validation.
+#![allow(unsafe_code)] // the OpenXR interop zone (DESIGN §2): this file calls the FFI
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use super::XrError;
 use crate::gpu::{ContextOptions, GpuContext, GpuError, VulkanCreator, vk};

@@ -1,5 +1,5 @@
-//! Shared by the rendering tests: a Vulkan context with validation (or a one-line skip when
-//! this machine has no Vulkan ICD), the lift scene's records from an offline trial, and
+//! Shared by the rendering tests: a Vulkan context with validation (a failure naming the
+//! packages to install when this machine has no Vulkan driver), the lift scene's records from an offline trial, and
 //! pixel helpers.
 #![allow(dead_code)]
 
@@ -17,9 +17,10 @@ pub fn manifest() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// A validating context, or `None` (after one line on stderr) when no Vulkan driver is
-/// installed. A missing validation layer is a failure: the tests exist to count its messages.
-pub fn context(test: &str) -> Option<GpuContext> {
+/// A validating context. The test command installs lavapipe and the validation layer, so a
+/// missing driver or layer fails the test with the install line instead of letting it pass
+/// without having rendered anything.
+pub fn context(test: &str) -> GpuContext {
     match GpuContext::new(&ContextOptions {
         validation: true,
         pipeline_cache_path: None,
@@ -30,12 +31,11 @@ pub fn context(test: &str) -> Option<GpuContext> {
                 ctx.validation_enabled(),
                 "the Khronos validation layer is not installed: apt-get install vulkan-validationlayers"
             );
-            Some(ctx)
+            ctx
         }
-        Err(e) if e.is_unavailable() => {
-            eprintln!("{test}: skipped, no Vulkan: {e}");
-            None
-        }
+        Err(e) if e.is_unavailable() => panic!(
+            "{test}: no Vulkan driver ({e}); install one: apt-get install libvulkan1 mesa-vulkan-drivers vulkan-validationlayers (scripts/test.sh does)"
+        ),
         Err(e) => panic!("{test}: {e}"),
     }
 }
