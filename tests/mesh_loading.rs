@@ -370,3 +370,39 @@ fn degenerate_triangles_are_dropped_and_the_surface_kept() {
         "{strict}"
     );
 }
+
+/// The YCB scans (../shared/assets) load although some carry zero-area slivers; what is
+/// dropped is a tiny share of the surface's triangles.
+#[test]
+fn ycb_scans_load_with_their_slivers_dropped() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/objects");
+    if !root.is_dir() {
+        println!(
+            "SKIP ycb_scans_load_with_their_slivers_dropped: {} is absent",
+            root.display()
+        );
+        return;
+    }
+    let mut total_dropped = 0;
+    for name in [
+        "ycb_006_mustard_bottle",
+        "ycb_025_mug",
+        "ycb_036_wood_block",
+        "ycb_048_hammer",
+    ] {
+        let path = root.join(name).join("textured.obj");
+        let (m, dropped) =
+            graspxr::geom::load::load_mesh_with(&path, true).unwrap_or_else(|e| panic!("{e}"));
+        println!(
+            "{name}: {} triangles kept, {dropped} dropped",
+            m.triangles.len()
+        );
+        assert!(m.triangles.len() > 1000, "{name}");
+        assert!(
+            dropped * 1000 < m.triangles.len(),
+            "{name}: {dropped} dropped"
+        );
+        total_dropped += dropped;
+    }
+    println!("{total_dropped} slivers dropped in all");
+}
