@@ -22,6 +22,7 @@ pub mod record;
 pub mod render;
 pub mod rt;
 pub mod sim;
+pub mod study;
 pub mod take;
 pub mod ui;
 pub mod xr;

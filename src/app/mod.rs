@@ -11,5 +11,8 @@ pub mod panel_gpu;
 pub mod render_bench;
 pub mod render_take;
 pub mod retarget;
-pub mod script;
-pub mod summary;
+
+// Task planning and summaries live in `study` (the study tool builds on them); the old
+// paths stay for callers and tests.
+pub use crate::study::plan as script;
+pub use crate::study::summary;
