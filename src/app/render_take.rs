@@ -10,6 +10,7 @@ use crate::gpu::{ContextOptions, GpuContext, OffscreenTarget, ValidationCounts};
 use crate::hand::ik::{IkSolver, WristMode};
 use crate::hand::rig::HandRig;
 use crate::record::TickRecord;
+use crate::render::frame::ObjectRole;
 use crate::render::output::{side_by_side, write_png};
 use crate::render::{
     Camera, FrameDesc, Layers, Material, MeshData, RenderError, Renderer, RendererOptions,
@@ -102,6 +103,11 @@ pub fn scene_binding(
         };
         objects.push(SceneObject {
             mesh,
+            role: if i == crate::sim::GROUND_INDEX {
+                ObjectRole::Ground
+            } else {
+                ObjectRole::Object
+            },
             material,
             mu_static: o.friction.static_mu,
             casts_shadow: i != crate::sim::GROUND_INDEX,

@@ -12,8 +12,8 @@
 use super::events::{ContactEventExtractor, ContactEvents};
 use super::synth::{self, click_level_db, slide_level_db, slide_playback_rate};
 use super::{AudioError, AudioParams};
-use crate::grasp::MAX_FINGERS;
 use crate::record::TickRecord;
+use crate::types::MAX_FINGERS;
 use kira::backend::{Backend, DefaultBackend};
 use kira::sound::static_sound::{StaticSoundData, StaticSoundHandle, StaticSoundSettings};
 use kira::{AudioManager, AudioManagerSettings, Decibels, Panning, PlaybackRate, Tween};

@@ -28,9 +28,9 @@
 //! hold) while the model's slips covered 0.5–4 %. The flag flickers in stick-slip, which is what
 //! rubbing sounds like; the level smoothing in `ContactAudio` turns it into roughness.
 
-use crate::grasp::MAX_FINGERS;
 use crate::math::Pose;
 use crate::record::{MAX_OBJECTS, TickRecord};
+use crate::types::MAX_FINGERS;
 use glam::DVec3;
 
 /// How the extractor turns kinematics into impulses.

@@ -170,7 +170,7 @@ pub fn render_records(
             done = frame;
         }
     };
-    let mut fingers = vec![FingerStats::default(); crate::grasp::MAX_FINGERS];
+    let mut fingers = vec![FingerStats::default(); crate::types::MAX_FINGERS];
     let mut n = 0;
     let mut last_t = t0;
     for r in records {

@@ -11,8 +11,8 @@
 use glam::DVec3;
 
 use super::{DeviceFault, HapticDevice};
-use crate::grasp::grasper::FingertipInput;
 use crate::math::Pose;
+use crate::types::FingertipInput;
 
 /// `inner` seen through a rigid device → world transform. Allocation-free: two transforms
 /// per read, one inverse rotation per force.
@@ -24,7 +24,7 @@ pub struct Calibrated<D> {
 impl<D: HapticDevice> Calibrated<D> {
     /// `device_to_world` maps device-frame points to world points (its rotation is
     /// normalised here; a non-finite pose would put NaN into every reading, so it is refused
-    /// by the caller that loads it — [`crate::app::calibrate`] — and replaced by identity here).
+    /// by the caller that loads it — `colocate::Calibration::load` — and replaced by identity here).
     pub fn new(inner: D, device_to_world: Pose) -> Self {
         let device_to_world = if device_to_world.is_finite() {
             Pose::new(

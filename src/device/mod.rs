@@ -16,7 +16,7 @@ pub mod sim;
 pub mod waypoints;
 pub mod xr;
 
-use crate::grasp::grasper::FingertipInput;
+use crate::types::FingertipInput;
 use glam::DVec3;
 
 /// Why a device could not be read or written. One line, naming the device and the fix.

@@ -21,7 +21,7 @@ use glam::{DQuat, DVec3};
 use triple_buffer::{Input, Output, triple_buffer};
 
 use super::{DeviceFault, HapticDevice};
-use crate::grasp::grasper::FingertipInput;
+use crate::types::FingertipInput;
 
 /// What the user asks for: the grasper's world position, aperture and roll.
 #[derive(Clone, Copy, Debug, PartialEq)]

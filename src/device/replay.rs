@@ -3,7 +3,7 @@
 //! `--dynamic`). Device forces are accepted and ignored: a recording cannot be pushed.
 
 use super::{DeviceFault, HapticDevice};
-use crate::grasp::grasper::FingertipInput;
+use crate::types::FingertipInput;
 use glam::DVec3;
 
 pub struct ReplayDevice {

@@ -12,7 +12,7 @@
 //! fingertips move 1/s as far as the grasper does.
 
 use super::{DeviceFault, HapticDevice};
-use crate::grasp::grasper::FingertipInput;
+use crate::types::FingertipInput;
 use glam::DVec3;
 
 /// One step of a task script.

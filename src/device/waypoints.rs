@@ -23,7 +23,7 @@ use glam::DVec3;
 use serde::Deserialize;
 
 use super::{DeviceFault, HapticDevice};
-use crate::grasp::grasper::FingertipInput;
+use crate::types::FingertipInput;
 
 /// One point of the script.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -37,8 +37,8 @@ use triple_buffer::{Input, Output, triple_buffer};
 
 use super::follower::Follower;
 use super::{DeviceFault, HapticDevice};
-use crate::grasp::grasper::FingertipInput;
 use crate::math::Pose;
+use crate::types::FingertipInput;
 
 /// Seconds since the process's XR epoch (the first call), from [`Instant`]: monotonic, never
 /// jumps with the wall clock. The XR thread stamps [`XrSample::time_s`] with this (converting

@@ -140,9 +140,22 @@ pub struct MeshBvh {
     build_time: Duration,
 }
 
+thread_local! {
+    /// BVH builds started on this thread (see [`MeshBvh::builds_on_this_thread`]).
+    static BUILDS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
 impl MeshBvh {
+    /// How many BVHs this thread has started building. Per thread, so a test can count the
+    /// builds one call makes (each scene's meshes are meant to be built once per process,
+    /// `sim::SceneAssets`) while other tests build in parallel.
+    pub fn builds_on_this_thread() -> usize {
+        BUILDS.with(std::cell::Cell::get)
+    }
+
     /// Builds the BVH. Off the real-time path: ~15–30 ms per 100k triangles.
     pub fn build(mesh: TriMesh) -> Result<Self, MeshError> {
+        BUILDS.with(|b| b.set(b.get() + 1));
         let start = std::time::Instant::now();
         let f32_tris: Vec<Triangle> = (0..mesh.triangles.len())
             .map(|t| {

@@ -10,7 +10,8 @@
 
 use super::{MAX_FINGERS, Wrench};
 use crate::math::{Pose, rotation_difference};
-use glam::DVec3;
+
+pub use crate::types::ObjectLoad;
 
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ForceParams {
@@ -33,23 +34,6 @@ impl Default for ForceParams {
             rot_stiffness: 200.0 * 0.005 * 0.005,
             rot_damping: 0.0,
         }
-    }
-}
-
-/// The reaction a fingertip applies to the object it touches (−f of eq 10).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct ObjectLoad {
-    pub object: usize,
-    pub force: DVec3,
-    pub torque: DVec3,
-    /// World point where `force` acts (the contact point on the surface).
-    pub point: DVec3,
-}
-
-impl ObjectLoad {
-    /// Torque about `centre` (e.g. the body's centre of mass) of this load.
-    pub fn torque_about(&self, centre: DVec3) -> DVec3 {
-        self.torque + (self.point - centre).cross(self.force)
     }
 }
 
@@ -120,7 +104,7 @@ impl SpringDamper {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glam::DQuat;
+    use glam::{DQuat, DVec3};
 
     #[test]
     fn force_is_linear_in_penetration_and_zero_without_contact() {

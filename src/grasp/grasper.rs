@@ -20,20 +20,7 @@ use glam::{DMat3, DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::math::Pose;
-
-/// User input `u` of eq 1, reduced to what eq 3–4 use. Positions are world-frame, after
-/// calibration; the fingertip orientations of eq 1 are assumed identity (the paper's
-/// "not encoded" case) except for the optional index pointing direction.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct FingertipInput {
-    /// Thumb position `a_p`, metres.
-    pub thumb: DVec3,
-    /// Index fingertip position `b_p`, metres.
-    pub index: DVec3,
-    /// Encoded index pointing direction `b_e1` (any non-zero length; it is normalised).
-    /// `None` when the end effector has no gimbal: [`GrasperParams::index_hint`] is used.
-    pub index_dir: Option<DVec3>,
-}
+pub use crate::types::{Degeneracy, FingertipInput, Grasper};
 
 /// Tuning of the grasper. Non-finite or out-of-range values are replaced by the defaults
 /// in [`GrasperTracker::new`], so no parameter value can make the update panic or emit NaN.
@@ -106,32 +93,6 @@ impl GrasperParams {
 const MIN_APERTURE_FLOOR: f64 = 1e-12;
 /// `|e1 × d|` below which `e2` is never formed, whatever `min_axis_angle` says.
 const MIN_SIN_FLOOR: f64 = 1e-9;
-
-/// The abstract grasper state: pose `wE_g` of eq 4 and aperture `r` of eq 3.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Grasper {
-    /// Rotation columns `[e1 e2 e3]`, translation `g_p = s/2 (a_p + b_p)`.
-    pub pose: Pose,
-    /// Aperture `r = |a_p − b_p|` (eq 3), metres, unscaled.
-    pub aperture: f64,
-    /// Unit pointing direction that produced `e2` (gimbal or hint). When the rotation is held
-    /// this is the direction of the frame being held, so `pose` and `pointing` always agree.
-    pub pointing: DVec3,
-}
-
-/// Why an update held (part of) the previous grasper instead of evaluating eq 4.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum Degeneracy {
-    /// Some input coordinate (or a derived quantity) was NaN or infinite: the whole previous
-    /// grasper is kept, position and aperture included.
-    NonFinite,
-    /// `r < min_aperture`: `e1` is undefined, so the rotation is kept, but position and aperture
-    /// still follow the input (pinching the fingers together is a legitimate, closed grasp).
-    CoincidentTips,
-    /// The pointing direction is (nearly) parallel to the grasp axis, or the gimbal reported a
-    /// zero vector: `e2` is undefined, so the rotation is kept; position and aperture follow.
-    PointingAlongAxis,
-}
 
 /// Result of one [`GrasperTracker::update`].
 #[derive(Clone, Copy, Debug, PartialEq)]

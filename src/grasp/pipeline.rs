@@ -13,12 +13,13 @@
 use super::adapt::{self, Gpr, ShapingSample};
 use super::feedback::{self, GraspJacobian};
 use super::force::{ForceParams, ObjectLoad, SpringDamper};
-use super::grasper::{Degeneracy, FingertipInput, Grasper, GrasperParams, GrasperTracker};
-use super::proxy::{FingerProxy, ProxyContact, ProxyObject, ProxyParams, SurfaceFriction};
+use super::grasper::{FingertipInput, GrasperParams, GrasperTracker};
+use super::proxy::{FingerProxy, ProxyObject, ProxyParams, SurfaceFriction};
 use super::shape::reference_tips;
-use super::{HandShape, MAX_FINGERS, Wrench};
+use super::{HandShape, MAX_FINGERS};
 use crate::geom::MeshBvh;
 use crate::math::Pose;
+pub use crate::types::PipelineOutput;
 use glam::DVec3;
 use std::sync::Arc;
 
@@ -46,62 +47,6 @@ impl PipelineConfig {
             adaptation: true,
             confidence: false,
         }
-    }
-}
-
-/// What one update produced. Arrays are indexed by finger; entries past `n` are unused.
-#[derive(Clone, Copy, Debug)]
-pub struct PipelineOutput {
-    pub n: usize,
-    pub grasper: Grasper,
-    pub held: Option<Degeneracy>,
-    /// θ used this update (eq 18, or θ_d).
-    pub theta: HandShape,
-    /// Object whose samples shaped θ, if any.
-    pub adapted_object: Option<usize>,
-    /// GPR confidence in [0, 1] (1 − variance/σ_f²) when computed; 0 without a model.
-    pub confidence: f64,
-    /// Reference fingertips h_i (eq 7).
-    pub reference: [Pose; MAX_FINGERS],
-    /// Compliant fingertips h̃_i (eq 9).
-    pub compliant: [Pose; MAX_FINGERS],
-    pub contacts: [Option<ProxyContact>; MAX_FINGERS],
-    /// Fingertip wrenches f_i (eq 10).
-    pub wrenches: [Wrench; MAX_FINGERS],
-    /// −f_i on the touched objects, at the contact points.
-    pub loads: [Option<ObjectLoad>; MAX_FINGERS],
-    /// f_u = Jᵀf (eq 12): [thumb, index], world frame, unclamped (the device layer clamps).
-    pub device_forces: [DVec3; 2],
-}
-
-impl PipelineOutput {
-    /// The output before any update: θ = `shape`, every fingertip at the origin, no contact.
-    pub fn empty(shape: HandShape) -> Self {
-        Self {
-            n: shape.n,
-            grasper: Grasper {
-                pose: Pose::IDENTITY,
-                aperture: 0.0,
-                pointing: DVec3::NEG_Z,
-            },
-            held: None,
-            theta: shape,
-            adapted_object: None,
-            confidence: 0.0,
-            reference: [Pose::IDENTITY; MAX_FINGERS],
-            compliant: [Pose::IDENTITY; MAX_FINGERS],
-            contacts: [None; MAX_FINGERS],
-            wrenches: [Wrench::default(); MAX_FINGERS],
-            loads: [None; MAX_FINGERS],
-            device_forces: [DVec3::ZERO; 2],
-        }
-    }
-
-    pub fn fingers_in_contact(&self) -> usize {
-        self.contacts[..self.n]
-            .iter()
-            .filter(|c| c.is_some())
-            .count()
     }
 }
 

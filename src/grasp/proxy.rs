@@ -22,6 +22,8 @@ use crate::math::{Pose, twist_swing};
 use glam::{DQuat, DVec3};
 use std::sync::Arc;
 
+pub use crate::types::ProxyContact;
+
 /// Soft-finger parameters. Defaults follow the paper's setup and Barbagli et al.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ProxyParams {
@@ -89,23 +91,6 @@ impl ProxyObject {
         self.prev_pose = self.pose;
         self.pose = pose;
     }
-}
-
-/// What a proxy touches after an update.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ProxyContact {
-    /// Index into the objects slice.
-    pub object: usize,
-    /// Outward surface normal at the contact, world frame.
-    pub normal: DVec3,
-    /// Contact point on the object's surface, world frame (where −f is applied, eq 10).
-    pub point: DVec3,
-    /// Depth of the reference below the proxy's tangent plane, metres (≥ 0).
-    pub depth: f64,
-    /// Whether the proxy slid this tick (dynamic friction) rather than stuck.
-    pub sliding: bool,
-    /// Whether the twist about the normal slipped this tick.
-    pub twisting: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -160,10 +160,23 @@ impl Layers {
     }
 }
 
+/// What part a scene object plays in a frame. The renderer knows objects by index only
+/// (it never reads the simulation), so whoever builds the binding says which one is the
+/// ground.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObjectRole {
+    /// The floor or table everything stands on: one per scene, shared by both takes of an
+    /// A/B comparison, so take B leaves it out.
+    Ground,
+    /// Anything else: drawn once per take.
+    Object,
+}
+
 /// A rigid scene object as the renderer knows it.
 #[derive(Clone, Debug)]
 pub struct SceneObject {
     pub mesh: MeshId,
+    pub role: ObjectRole,
     pub material: Material,
     /// Static friction against the fingertip pad, for the friction cone overlay.
     pub mu_static: f64,
@@ -289,12 +302,12 @@ impl FrameDesc {
 
 /// IK for each hand a review frame draws, one solver per hand (A, A's ghost, B, B's
 /// ghost) so each warm-starts from its own previous pose; remade when the rig changes.
-/// [`WristMode::Fixed`] as [`crate::app::live::LiveSession::hand_pose`]: the wrist sits
+/// [`WristMode::Fixed`] as the live session's hand pose: the wrist sits
 /// on the grasper frame g (eq 4), the fingers reach for the given tips.
 #[derive(Default)]
 pub struct HandPosers {
     /// (morphology, joints) of the rig the solvers were made for.
-    rig: Option<(crate::grasp::shape::Morphology, usize)>,
+    rig: Option<(crate::types::Morphology, usize)>,
     solvers: Vec<IkSolver>,
 }
 
@@ -499,7 +512,7 @@ impl FrameDesc {
         let (first_object, first_overlay) = (self.objects.len(), self.overlays.len());
         if layers.scene {
             for (i, o) in binding.objects.iter().enumerate().take(record.object_count) {
-                if offset.is_some() && i == crate::sim::GROUND_INDEX {
+                if offset.is_some() && o.role == ObjectRole::Ground {
                     continue;
                 }
                 self.objects.push(ObjectDraw {

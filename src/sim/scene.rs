@@ -10,9 +10,8 @@
 //! soft-finger proxies can touch it like anything else, e.g. to scratch it (Task 2).
 
 use super::schema::{RawFriction, RawGround, RawObject, RawScene, RawShape, RawTask, RawTaskKind};
-use crate::grasp::HandShape;
-use crate::grasp::shape::Morphology;
 use crate::math::Pose;
+use crate::types::{HandShape, Morphology};
 use glam::{DQuat, DVec3, EulerRot};
 use std::path::{Path, PathBuf};
 use toml::Spanned;

@@ -18,9 +18,10 @@
 //!   soft-finger proxies (§4.3) implement them exactly.
 
 use super::SimError;
+use super::assets::SceneAssets;
 use super::scene::{BodyKind, Friction, Scene};
-use super::shape::{collider_shapes, from_r, proxy_mesh, to_r};
-use crate::geom::{MeshBvh, TriMesh};
+use super::shape::{from_r, to_r};
+use crate::geom::MeshBvh;
 use crate::math::Pose;
 use glam::{DQuat, DVec3};
 use rapier3d_f64::math::{Pose as RPose, Rotation as RRot, Vector as RVec};
@@ -61,12 +62,29 @@ pub struct World {
     loads: Vec<Load>,
     /// dt of the last step, to turn contact impulses into forces.
     last_dt: f64,
+    assets: Arc<SceneAssets>,
 }
 
 impl World {
     /// Builds bodies, colliders and a proxy BVH per object. Allocates freely: call it off
-    /// the RT thread and hand the result over.
+    /// the RT thread and hand the result over. Builds the scene's geometry too; with the
+    /// [`SceneAssets`] at hand (shared with the renderer), use [`Self::with_assets`].
     pub fn new(scene: &Scene) -> Result<World, SimError> {
+        Self::with_assets(scene, SceneAssets::build(scene)?)
+    }
+
+    /// Bodies and colliders over geometry built already: no mesh, BVH or convex
+    /// decomposition is made here, so every world of a scene (trials, the live loop) shares
+    /// one build. `assets` must have been built from `scene` (one entry per object).
+    pub fn with_assets(scene: &Scene, assets: Arc<SceneAssets>) -> Result<World, SimError> {
+        if assets.len() != scene.objects.len() {
+            return Err(SimError::AssetsMismatch {
+                scene: scene.source.display().to_string(),
+                objects: scene.objects.len(),
+                assets: assets.source.clone(),
+                built: assets.len(),
+            });
+        }
         let mut physics = PhysicsWorld::new();
         physics.gravity = to_r(scene.gravity);
         physics.integration_parameters.length_unit = 0.1;
@@ -78,25 +96,19 @@ impl World {
             initial: Vec::with_capacity(scene.objects.len()),
             loads: vec![Load::default(); scene.objects.len()],
             last_dt: 1e-3,
+            assets: assets.clone(),
         };
-        for spec in &scene.objects {
+        for (spec, geometry) in scene.objects.iter().zip(assets.objects()) {
             let wrap = |e: SimError| SimError::Object {
                 scene: scene.source.display().to_string(),
                 object: spec.name.clone(),
                 source: Box::new(e),
             };
-            let mut meshes = Vec::with_capacity(spec.parts.len());
-            let mut shapes = Vec::new();
-            for part in &spec.parts {
-                let mesh = proxy_mesh(&part.shape).map_err(wrap)?;
-                let offset = to_rpose(part.offset);
-                for s in collider_shapes(&part.shape, &mesh).map_err(wrap)? {
-                    shapes.push((offset, s));
-                }
-                meshes.push((part.offset, mesh));
-            }
-            let mesh = merge(meshes, &spec.name).map_err(wrap)?;
-            let bvh = Arc::new(MeshBvh::build(mesh).map_err(|e| wrap(SimError::Mesh(e)))?);
+            let shapes = geometry
+                .colliders
+                .iter()
+                .map(|(offset, shape)| (to_rpose(*offset), shape.clone()));
+            let bvh = geometry.bvh.clone();
             let pose = to_rpose(spec.pose);
             let builder = match spec.body {
                 BodyKind::Dynamic => RigidBodyBuilder::dynamic().can_sleep(false),
@@ -105,7 +117,7 @@ impl World {
             let handle = world.physics.insert_body(builder.pose(pose));
             // Uniform density giving exactly the declared mass over the collider volume.
             let volume: f64 = shapes
-                .iter()
+                .clone()
                 .map(|(_, s)| s.mass_properties(1.0).mass())
                 .sum();
             let density = match spec.body {
@@ -117,7 +129,7 @@ impl World {
                 }
                 BodyKind::Fixed => 0.0,
             };
-            let mut handles = Vec::with_capacity(shapes.len());
+            let mut handles = Vec::with_capacity(geometry.colliders.len());
             for (offset, shape) in shapes {
                 let collider = ColliderBuilder::new(shape)
                     .position(offset)
@@ -144,6 +156,11 @@ impl World {
             world.initial.push(pose);
         }
         Ok(world)
+    }
+
+    /// The geometry the world was built over (shared with whoever else draws or touches it).
+    pub fn assets(&self) -> &Arc<SceneAssets> {
+        &self.assets
     }
 
     pub fn objects(&self) -> &[SimObject] {
@@ -307,22 +324,4 @@ fn from_rpose(p: &RPose) -> Pose {
         DQuat::from_array(p.rotation.to_array()),
         from_r(p.translation),
     )
-}
-
-/// All parts' meshes in the object frame, as one mesh (parts are separate closed shells).
-fn merge(mut meshes: Vec<(Pose, TriMesh)>, name: &str) -> Result<TriMesh, SimError> {
-    if let [(offset, _)] = meshes.as_slice()
-        && *offset == Pose::IDENTITY
-        && let Some((_, mesh)) = meshes.pop()
-    {
-        return Ok(mesh);
-    }
-    let mut vertices = Vec::new();
-    let mut triangles = Vec::new();
-    for (offset, m) in meshes {
-        let base = vertices.len() as u32;
-        vertices.extend(m.vertices.iter().map(|&v| offset.transform_point(v)));
-        triangles.extend(m.triangles.iter().map(|t| t.map(|k| k + base)));
-    }
-    TriMesh::new(vertices, triangles, format!("compound:{name}")).map_err(SimError::Mesh)
 }

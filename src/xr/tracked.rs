@@ -10,7 +10,7 @@
 use super::input::XrInput;
 use super::lifecycle::ExitReason;
 use super::{Lifecycle, Phase, Step, XrError, XrSystem};
-use crate::app::calibrate::{TrackedFrame, TrackedSource};
+use crate::colocate::{TrackedFrame, TrackedSource};
 use crate::gpu::{ContextOptions, GpuContext};
 use glam::DVec3;
 use openxr as xr;
