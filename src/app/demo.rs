@@ -18,11 +18,12 @@ use crate::hand::rig::{HandPose, HandRig};
 use crate::record::TickRecord;
 use crate::rt::runner::{self, RtConfig};
 use crate::rt::tick::{Tick, TickConfig};
-use crate::sim::{BodyKind, Scene, World};
+use crate::sim::{BodyKind, Scene, SceneAssets, World};
 use crate::take::format::{Take, TakeWriter};
 use crate::take::recorder::Recorder;
 use crate::take::{TakeHeader, TakeObject};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Options of `graspxr demo`.
 #[derive(Clone, Debug)]
@@ -70,6 +71,8 @@ pub enum DemoError {
 pub struct DemoReport {
     pub summary: Summary,
     pub summary_path: PathBuf,
+    /// The scene's geometry the trials ran on, for the frames rendered afterwards.
+    pub assets: Arc<SceneAssets>,
 }
 
 /// Everything needed to run one trial, built fresh per trial.
@@ -78,8 +81,13 @@ struct Trial {
     plan: Plan,
 }
 
-fn build_trial(scene: &Scene, hand: Morphology, opts: &DemoOptions) -> Result<Trial, DemoError> {
-    let world = World::new(scene)?;
+fn build_trial(
+    scene: &Scene,
+    assets: &Arc<SceneAssets>,
+    hand: Morphology,
+    opts: &DemoOptions,
+) -> Result<Trial, DemoError> {
+    let world = World::with_assets(scene, assets.clone())?;
     let shape = scene.task.shape_for(hand);
     let pipeline = pipeline_for(&world, shape, opts.adapt);
     let config = *pipeline.config();
@@ -139,7 +147,7 @@ pub fn build_trial_for_bench(
     hand: Morphology,
     opts: &DemoOptions,
 ) -> Result<Tick<World>, DemoError> {
-    Ok(build_trial(scene, hand, opts)?.tick)
+    Ok(build_trial(scene, &SceneAssets::build(scene)?, hand, opts)?.tick)
 }
 
 /// The take header for `scene` with `hand`: objects in index order, as records store them.
@@ -183,12 +191,14 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     }
     std::fs::create_dir_all(&opts.out).map_err(|e| io_err(&opts.out, e))?;
     let dt = 1.0 / opts.rate_hz;
+    // Meshes, BVHs and colliders once for every trial, the summary and the frames.
+    let assets = SceneAssets::build(&scene)?;
 
     // Adaptation (§5): a first, unrecorded trial supplies the shaping sample the recorded
     // trial is shaped by, the way an animator adds a sample after a good grasp.
     let mut model = None;
     if opts.adapt {
-        let mut trial = build_trial(&scene, hand, opts)?;
+        let mut trial = build_trial(&scene, &assets, hand, opts)?;
         let target = trial.plan.targets[0];
         let mut samples = Vec::new();
         let max_ticks = (trial_seconds(&trial) * opts.rate_hz) as u64;
@@ -229,7 +239,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
         }
     }
 
-    let mut trial = build_trial(&scene, hand, opts)?;
+    let mut trial = build_trial(&scene, &assets, hand, opts)?;
     if let Some((target, gpr)) = model {
         trial.tick.pipeline.set_model(target, Some(gpr));
     }
@@ -294,7 +304,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     };
 
     // Phase windows come from the operator's step index recorded in every tick.
-    let world = World::new(&scene)?;
+    let world = World::with_assets(&scene, assets.clone())?;
     let objects: Vec<ObjectInfo> = world
         .objects()
         .iter()
@@ -355,6 +365,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     Ok(DemoReport {
         summary,
         summary_path,
+        assets,
     })
 }
 

@@ -11,7 +11,7 @@
 //! recording, so starting and stopping a take never touches the loop.
 
 use std::path::{Path, PathBuf};
-use std::sync::mpsc;
+use std::sync::{Arc, mpsc};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -31,7 +31,7 @@ use crate::render::{FrameDesc, Layers, SceneBinding};
 use crate::rt::runner::{self, Command, RtConfig, RtHandle};
 use crate::rt::stats::LoopStats;
 use crate::rt::tick::{Tick, TickConfig};
-use crate::sim::{Scene, World};
+use crate::sim::{Scene, SceneAssets, World};
 use crate::take::format::{Take, TakeWriter};
 use crate::take::{TakeError, TakeHeader};
 use crate::ui::{CompareView, LoopStatus, ReplayState, SampleRow, UiAction, UiModel};
@@ -208,6 +208,11 @@ fn file_name(path: &Path) -> String {
 pub struct LiveSession {
     pub model: UiModel,
     pub scene: Scene,
+    /// The scene's meshes, BVHs and colliders, built once at start and shared by the loop's
+    /// world and pipeline; the window and the headset draw from them (`bind_scene`).
+    pub assets: Arc<SceneAssets>,
+    /// The pipeline's fingertip proxy radius, metres, for drawing the proxies.
+    pub proxy_radius: f64,
     pub hand: Morphology,
     pub rig: HandRig,
     rt: Option<RtHandle<World>>,
@@ -407,6 +412,10 @@ impl LiveSession {
         mouse: Option<(MouseMapper, MouseSender)>,
     ) -> Result<Self, DemoError> {
         let header = demo::take_header(&scene, hand, &tick.physics, opts.rate_hz);
+        let (assets, proxy_radius) = (
+            tick.physics.assets().clone(),
+            tick.pipeline.config().proxy.radius,
+        );
         let latest = *tick.record();
         let sets = tick
             .physics
@@ -439,6 +448,8 @@ impl LiveSession {
         let mut session = Self {
             model,
             scene,
+            assets,
+            proxy_radius,
             hand,
             rig,
             rt: Some(handle),

@@ -6,17 +6,17 @@
 //! pose (§4.5, run here on the consumer as DESIGN §1 says) become a
 //! [`FrameDesc`](crate::render::FrameDesc).
 
+use crate::geom::TriMesh;
 use crate::gpu::{ContextOptions, GpuContext, OffscreenTarget, ValidationCounts};
 use crate::hand::ik::{IkSolver, WristMode};
 use crate::hand::rig::HandRig;
 use crate::record::TickRecord;
-use crate::render::frame::ObjectRole;
 use crate::render::output::{side_by_side, write_png};
 use crate::render::{
     Camera, FrameDesc, Layers, Material, MeshData, RenderError, Renderer, RendererOptions,
     SceneBinding, SceneObject,
 };
-use crate::sim::World;
+use crate::sim::{GROUND_INDEX, Scene, SceneAssets, World};
 use crate::take::format::Take;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -86,40 +86,81 @@ impl RenderTakeError {
     }
 }
 
-/// Uploads `world`'s meshes and the rig's skin; the binding maps object index → mesh.
+/// Uploads `world`'s meshes and the rig's skin; the binding maps object index → mesh. The
+/// proxies are drawn at the pipeline's default radius (a take does not store its own); a
+/// live session knows its pipeline's and uses [`bind_scene`].
 pub fn scene_binding(
     renderer: &mut Renderer,
     world: &World,
     rig: Option<HandRig>,
 ) -> Result<SceneBinding, RenderError> {
-    let mut objects = Vec::with_capacity(world.objects().len());
-    for (i, o) in world.objects().iter().enumerate() {
-        let mesh = renderer.add_mesh(&MeshData::from_trimesh(o.bvh.mesh()))?;
-        let material = if o.colour.iter().all(|c| c.is_finite()) {
+    let objects = world
+        .objects()
+        .iter()
+        .map(|o| (o.bvh.mesh(), o.colour, o.friction.static_mu));
+    let radius = crate::grasp::proxy::ProxyParams::default().radius;
+    bind_objects(renderer, objects, radius, rig)
+}
+
+/// The renderer's binding of `scene` from its [`SceneAssets`] (built once per scene and
+/// shared with the world and the pipeline, so no mesh, BVH or collider is built here):
+/// each object's validated mesh uploaded once, its colour and pad friction from the scene,
+/// the ground marked, and the proxies drawn at `proxy_radius` (the pipeline's
+/// `config().proxy.radius`), plus the rig's skin.
+pub fn bind_scene(
+    renderer: &mut Renderer,
+    scene: &Scene,
+    assets: &SceneAssets,
+    proxy_radius: f64,
+    rig: Option<HandRig>,
+) -> Result<SceneBinding, RenderError> {
+    if assets.len() != scene.objects.len() {
+        return Err(RenderError::Invalid(format!(
+            "{}: {} objects, but its scene assets hold {}; build them from this scene",
+            scene.source.display(),
+            scene.objects.len(),
+            assets.len()
+        )));
+    }
+    let objects = scene
+        .objects
+        .iter()
+        .zip(assets.objects())
+        .map(|(spec, a)| (a.mesh(), spec.colour, spec.friction.static_mu));
+    bind_objects(renderer, objects, proxy_radius, rig)
+}
+
+/// Uploads (mesh, scene colour, static pad friction) per object, in index order.
+fn bind_objects<'a>(
+    renderer: &mut Renderer,
+    objects: impl ExactSizeIterator<Item = (&'a TriMesh, [f32; 3], f64)>,
+    proxy_radius: f64,
+    rig: Option<HandRig>,
+) -> Result<SceneBinding, RenderError> {
+    let mut bound = Vec::with_capacity(objects.len());
+    for (i, (mesh, colour, mu_static)) in objects.enumerate() {
+        let mesh = renderer.add_mesh(&MeshData::from_trimesh(mesh))?;
+        let material = if colour.iter().all(|c| c.is_finite()) {
             // The ground is the first object; a rougher surface reads as a table top.
-            Material::plastic(o.colour, if i == 0 { 0.85 } else { 0.5 })
+            Material::plastic(colour, if i == 0 { 0.85 } else { 0.5 })
         } else {
             Material::palette(i)
         };
-        objects.push(SceneObject {
+        bound.push(SceneObject {
             mesh,
-            role: if i == crate::sim::GROUND_INDEX {
-                ObjectRole::Ground
-            } else {
-                ObjectRole::Object
-            },
             material,
-            mu_static: o.friction.static_mu,
-            casts_shadow: i != crate::sim::GROUND_INDEX,
+            mu_static,
+            casts_shadow: i != GROUND_INDEX,
+            ground: i == GROUND_INDEX,
         });
     }
     if let Some(r) = &rig {
         renderer.set_hand_mesh(&r.mesh)?;
     }
     Ok(SceneBinding {
-        objects,
+        objects: bound,
         rig,
-        proxy_radius: crate::grasp::proxy::ProxyParams::default().radius,
+        proxy_radius,
         arrow_m_per_n: 0.01,
         light: Default::default(),
     })
@@ -298,7 +339,8 @@ pub fn render_demo_frames(
         .map(PathBuf::from)
         .ok_or_else(|| io(&report.summary_path, &"summary lists no take"))?;
     let take = Take::open(&take_path).map_err(|e| io(&take_path, &e))?;
-    let world = World::new(scene).map_err(|e| io(&scene.source, &e))?;
+    let world =
+        World::with_assets(scene, report.assets.clone()).map_err(|e| io(&scene.source, &e))?;
     let r = match render_take(&take, &world, Some(scene), opts) {
         Ok(r) => r,
         Err(e) if e.is_unavailable() => {

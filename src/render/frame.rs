@@ -160,29 +160,20 @@ impl Layers {
     }
 }
 
-/// What part a scene object plays in a frame. The renderer knows objects by index only
-/// (it never reads the simulation), so whoever builds the binding says which one is the
-/// ground.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ObjectRole {
-    /// The floor or table everything stands on: one per scene, shared by both takes of an
-    /// A/B comparison, so take B leaves it out.
-    Ground,
-    /// Anything else: drawn once per take.
-    Object,
-}
-
 /// A rigid scene object as the renderer knows it.
 #[derive(Clone, Debug)]
 pub struct SceneObject {
     pub mesh: MeshId,
-    pub role: ObjectRole,
     pub material: Material,
     /// Static friction against the fingertip pad, for the friction cone overlay.
     pub mu_static: f64,
     /// Whether it is drawn into the shadow map. The ground, lowest of all, shadows nothing
     /// and would cost the shadow pass a full-map fill (half of a lavapipe frame).
     pub casts_shadow: bool,
+    /// The scene's ground (its top face is y = 0). Whoever builds the binding says which
+    /// object it is, since the renderer never reads the simulation: both takes of an A/B
+    /// comparison share it, so take B leaves it out.
+    pub ground: bool,
 }
 
 /// What stays fixed over a take: the objects' meshes and materials, the hand rig, and
@@ -512,7 +503,7 @@ impl FrameDesc {
         let (first_object, first_overlay) = (self.objects.len(), self.overlays.len());
         if layers.scene {
             for (i, o) in binding.objects.iter().enumerate().take(record.object_count) {
-                if offset.is_some() && o.role == ObjectRole::Ground {
+                if offset.is_some() && o.ground {
                     continue;
                 }
                 self.objects.push(ObjectDraw {

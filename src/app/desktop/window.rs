@@ -21,7 +21,7 @@ use winit::window::{Fullscreen, Window, WindowId};
 
 use super::orbit::Orbit;
 use crate::app::live::{LiveOptions, LiveSession};
-use crate::app::render_take::{apply_gltf_materials, scene_binding};
+use crate::app::render_take::{apply_gltf_materials, bind_scene};
 use crate::device::mouse::{MouseKey, MouseMapper};
 use crate::gpu::swapchain::WindowSurface;
 use crate::gpu::{ContextOptions, GpuContext, OffscreenTarget, ValidationCounts, vk};
@@ -252,8 +252,9 @@ impl App {
             },
         )?;
         let mut renderer = Renderer::new(&ctx, RendererOptions::default())?;
-        let world = crate::sim::World::new(&self.session.scene)?;
-        let mut binding = scene_binding(&mut renderer, &world, Some(self.session.rig.clone()))?;
+        let s = &self.session;
+        let rig = Some(s.rig.clone());
+        let mut binding = bind_scene(&mut renderer, &s.scene, &s.assets, s.proxy_radius, rig)?;
         apply_gltf_materials(&mut renderer, &mut binding, &self.session.scene);
         let egui_renderer = crate::app::panel_gpu::panel_renderer(&ctx, surface.format())
             .map_err(DesktopError::Ui)?;

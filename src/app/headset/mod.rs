@@ -29,7 +29,7 @@ use report::pose_array;
 pub use report::{EyeReport, HeadsetReport};
 
 use crate::app::live::{LiveOptions, LiveSession};
-use crate::app::render_take::{apply_gltf_materials, scene_binding};
+use crate::app::render_take::{apply_gltf_materials, bind_scene};
 use crate::device::HapticDevice;
 use crate::device::xr::{XrFeed, XrFingertipDevice, XrGeometry, XrHand, XrSample, XrSource};
 use crate::gpu::commands::Frame;
@@ -213,13 +213,13 @@ pub fn run(system: XrSystem, opts: HeadsetOptions) -> Result<HeadsetReport, Head
         },
     )?;
     let mut renderer = Renderer::new(&ctx, RendererOptions::default())?;
-    let world = crate::sim::World::new(&session_live.scene)?;
-    let mut binding = scene_binding(&mut renderer, &world, Some(session_live.rig.clone()))?;
+    let s = &session_live;
+    let rig = Some(s.rig.clone());
+    let mut binding = bind_scene(&mut renderer, &s.scene, &s.assets, s.proxy_radius, rig)?;
     apply_gltf_materials(&mut renderer, &mut binding, &session_live.scene);
-    let start_heights: Vec<f64> = (0..world.objects().len())
-        .map(|i| world.pose(i).translation.y)
+    let start_heights: Vec<f64> = (s.scene.objects.iter())
+        .map(|o| o.pose.translation.y)
         .collect();
-    drop(world);
     let egui_renderer =
         crate::app::panel_gpu::panel_renderer(&ctx, quad.format).map_err(HeadsetError::Ui)?;
     let upload_pool = crate::gpu::commands::create_pool(&ctx)?;
