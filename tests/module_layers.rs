@@ -382,6 +382,14 @@ fn inline_mod_depths(code: &str, base: usize) -> Vec<usize> {
     depths
 }
 
+/// Whether a path in a doc comment that starts right after `before` is a link target:
+/// ``[`crate::x`]``, `[text](crate::x)`, `[text][crate::x]` or `[text]: crate::x`. A path
+/// merely mentioned in backticks is prose about another module, not a dependency.
+fn is_doc_link(before: &str) -> bool {
+    let b = before.trim_end_matches('`');
+    b.ends_with('[') || b.ends_with("](") || b.trim_end().ends_with("]:")
+}
+
 /// Every reference in one file that leaves its top-level module. `module_path` is the
 /// file's module path (`["xr", "tracked"]` for `src/xr/tracked.rs`).
 fn references(src: &str, module_path: &[&str]) -> Vec<Reference> {
@@ -411,6 +419,9 @@ fn references(src: &str, module_path: &[&str]) -> Vec<Reference> {
         if at > 0 && (is_ident(b[at - 1]) || b[at - 1] == b'$' || b[at - 1] == b':') {
             continue;
         }
+        if !code[at..].starts_with("crate::") && !is_doc_link(&with_docs[..at]) {
+            continue;
+        }
         for (head, path) in heads_after_root(&b[i..], "crate") {
             push(at, head, path);
         }
@@ -429,6 +440,9 @@ fn references(src: &str, module_path: &[&str]) -> Vec<Reference> {
             j += "super::".len();
         }
         i = j;
+        if !code[at..].starts_with("super::") && !is_doc_link(&with_docs[..at]) {
+            continue;
+        }
         let depth = depths[at.min(depths.len() - 1)];
         if ups >= depth {
             let root = vec!["super"; ups].join("::");
@@ -634,7 +648,7 @@ fn an_upward_import_is_reported_with_file_line_and_path() {
         vec!["src/xr/tracked.rs:4: xr may not import app (crate::app::calibrate)".to_owned()]
     );
     // A path in code, a grouped use and a doc link are all references.
-    let src = "use crate::{math::Pose, sim::World};\n/// Like [`crate::bench::thread_cpu_seconds`].\nfn f() { let _ = crate::sim::GROUND_INDEX; }\n";
+    let src = "use crate::{math::Pose, sim::World};\n/// Like [`crate::bench::thread_cpu_seconds`], not `crate::app::x`.\nfn f() { let _ = crate::sim::GROUND_INDEX; }\n/// See [the app](crate::app::live) and [`x`][crate::rt::tick].\n";
     assert_eq!(
         check_file("src/render/frame.rs", &["render", "frame"], src, &table),
         vec![
@@ -643,6 +657,8 @@ fn an_upward_import_is_reported_with_file_line_and_path() {
                 .to_owned(),
             "src/render/frame.rs:3: render may not import sim (crate::sim::GROUND_INDEX)"
                 .to_owned(),
+            "src/render/frame.rs:4: render may not import app (crate::app::live)".to_owned(),
+            "src/render/frame.rs:4: render may not import rt (crate::rt::tick)".to_owned(),
         ]
     );
     // `super` climbing out of the top-level module, also from an inline test module.
