@@ -217,7 +217,10 @@ pub fn run(system: XrSystem, opts: HeadsetOptions) -> Result<HeadsetReport, Head
     let rig = Some(s.rig.clone());
     let mut binding = bind_scene(&mut renderer, &s.scene, &s.assets, s.proxy_radius, rig)?;
     apply_gltf_materials(&mut renderer, &mut binding, &session_live.scene);
-    let start_heights: Vec<f64> = (s.scene.objects.iter())
+    let start_heights: Vec<f64> = s
+        .scene
+        .objects
+        .iter()
         .map(|o| o.pose.translation.y)
         .collect();
     let egui_renderer =
