@@ -156,3 +156,44 @@ fn assets_of_another_scene_are_refused_naming_both() {
         "{msg}"
     );
 }
+
+#[test]
+fn a_demo_with_adaptation_and_frames_builds_each_object_once() {
+    use graspxr::app::demo::{self, DemoOptions};
+    use graspxr::app::render_take::{RenderOptions, render_demo_frames};
+    let path = scene_path("lift-block.toml");
+    let scene = Scene::load(&path).expect("lift scene");
+    let n = scene.objects.len();
+    let out = std::env::temp_dir().join(format!("graspxr-assets-demo-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let opts = DemoOptions {
+        scene: path,
+        hand: Some(graspxr::grasp::shape::Morphology::Pinch),
+        // Two trials (the unrecorded one supplies the shaping sample), the summary's objects
+        // and the exported animation: all on one build.
+        adapt: true,
+        realtime: false,
+        out: out.clone(),
+        rate_hz: 1000.0,
+        haptics: true,
+        progress: false,
+    };
+    let before = builds();
+    let mut report = demo::run(&opts).expect("demo");
+    assert_eq!(builds(), (before.0 + n, before.1 + n), "demo::run");
+    let ropts = RenderOptions {
+        out: out.join("frames"),
+        max_frames: Some(2),
+        ..RenderOptions::default()
+    };
+    let frames = render_demo_frames(&mut report, &scene, &ropts)
+        .expect("frames")
+        .expect("Vulkan is installed (libvulkan1 mesa-vulkan-drivers)");
+    assert_eq!(frames.frames, 2);
+    assert_eq!(
+        builds(),
+        (before.0 + n, before.1 + n),
+        "the demo's frames reuse its geometry"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
