@@ -7,7 +7,7 @@
 //! only has to keep a block on a platform or a pawn on the table, and rapier is fastest
 //! and most robust with primitives and convex pieces.
 //!
-//! Meshes here are in the part's frame; `sim::world` moves them into the object frame.
+//! Meshes here are in the part's frame; `sim::assets` moves them into the object frame.
 
 use super::SimError;
 use super::scene::ShapeSpec;
