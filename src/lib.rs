@@ -12,6 +12,7 @@
 pub mod app;
 pub mod audio;
 pub mod bench;
+pub mod colocate;
 pub mod device;
 pub mod geom;
 pub mod gpu;
@@ -24,5 +25,6 @@ pub mod rt;
 pub mod sim;
 pub mod study;
 pub mod take;
+pub mod types;
 pub mod ui;
 pub mod xr;

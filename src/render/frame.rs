@@ -170,6 +170,10 @@ pub struct SceneObject {
     /// Whether it is drawn into the shadow map. The ground, lowest of all, shadows nothing
     /// and would cost the shadow pass a full-map fill (half of a lavapipe frame).
     pub casts_shadow: bool,
+    /// The scene's ground (its top face is y = 0). Whoever builds the binding says which
+    /// object it is, since the renderer never reads the simulation: both takes of an A/B
+    /// comparison share it, so take B leaves it out.
+    pub ground: bool,
 }
 
 /// What stays fixed over a take: the objects' meshes and materials, the hand rig, and
@@ -289,12 +293,12 @@ impl FrameDesc {
 
 /// IK for each hand a review frame draws, one solver per hand (A, A's ghost, B, B's
 /// ghost) so each warm-starts from its own previous pose; remade when the rig changes.
-/// [`WristMode::Fixed`] as [`crate::app::live::LiveSession::hand_pose`]: the wrist sits
+/// [`WristMode::Fixed`] as the live session's hand pose: the wrist sits
 /// on the grasper frame g (eq 4), the fingers reach for the given tips.
 #[derive(Default)]
 pub struct HandPosers {
     /// (morphology, joints) of the rig the solvers were made for.
-    rig: Option<(crate::grasp::shape::Morphology, usize)>,
+    rig: Option<(crate::types::Morphology, usize)>,
     solvers: Vec<IkSolver>,
 }
 
@@ -499,7 +503,7 @@ impl FrameDesc {
         let (first_object, first_overlay) = (self.objects.len(), self.overlays.len());
         if layers.scene {
             for (i, o) in binding.objects.iter().enumerate().take(record.object_count) {
-                if offset.is_some() && i == crate::sim::GROUND_INDEX {
+                if offset.is_some() && o.ground {
                     continue;
                 }
                 self.objects.push(ObjectDraw {
