@@ -5,9 +5,10 @@ mod adapt_common;
 
 use adapt_common::*;
 use glam::DVec3;
+use graspxr::app::live::spawn_fit;
 use graspxr::grasp::adapt::{
     Hyper, SampleSet, fit_hyperparameters, log_marginal_likelihood,
-    log_marginal_likelihood_with_gradient, spawn_fit,
+    log_marginal_likelihood_with_gradient,
 };
 use nalgebra::DMatrix;
 

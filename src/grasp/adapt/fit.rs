@@ -15,8 +15,6 @@ use argmin::core::{CostFunction, Executor, Gradient, State};
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 use nalgebra::DMatrix;
-use std::sync::mpsc;
-use std::thread::JoinHandle;
 
 /// Sample contexts and residuals in the dense form the likelihood needs, built once per fit.
 struct FitData {
@@ -228,7 +226,8 @@ fn heuristic_start(data: &FitData) -> Hyper {
 /// and keeps the better optimum; never returns something with a lower likelihood than the
 /// current values (those are returned, clamped into bounds, if nothing beats them).
 ///
-/// Cost: O(m³) per iteration; call [`spawn_fit`] from interactive code.
+/// Cost: O(m³) per iteration; interactive code runs it on a worker thread (the live
+/// session's trainer, `app::live::shaping`).
 pub fn fit_hyperparameters(set: &SampleSet) -> Result<Hyper, AdaptError> {
     let m = set.samples.len();
     if m < 2 {
@@ -287,82 +286,6 @@ fn run_lbfgs(problem: &Problem, init: Vec<f64>) -> Result<Vec<f64>, String> {
     }
 }
 
-/// A hyperparameter fit running on its own thread, so the O(m³) iterations never stall the
-/// UI or the haptic loop. Poll with [`FitJob::try_take`] or wait with [`FitJob::join`].
-pub struct FitJob {
-    rx: Option<mpsc::Receiver<Result<Hyper, AdaptError>>>,
-    handle: Option<JoinHandle<()>>,
-    /// Set when the thread could not even be started.
-    failed: Option<AdaptError>,
-}
-
-/// Starts [`fit_hyperparameters`] for `set` on a new thread.
-pub fn spawn_fit(set: SampleSet) -> FitJob {
-    let (tx, rx) = mpsc::channel();
-    let spawned = std::thread::Builder::new()
-        .name(format!("gpr-fit-{}", set.object))
-        .spawn(move || {
-            // The receiver may be gone (job dropped); nothing left to tell then.
-            let _ = tx.send(fit_hyperparameters(&set));
-        });
-    match spawned {
-        Ok(handle) => FitJob {
-            rx: Some(rx),
-            handle: Some(handle),
-            failed: None,
-        },
-        Err(e) => FitJob {
-            rx: None,
-            handle: None,
-            failed: Some(AdaptError::Fit(format!("cannot start fit thread: {e}"))),
-        },
-    }
-}
-
-impl FitJob {
-    /// The result once the fit is done, exactly once; `None` while it is still running and
-    /// after the result has been taken.
-    pub fn try_take(&mut self) -> Option<Result<Hyper, AdaptError>> {
-        if let Some(e) = self.failed.take() {
-            return Some(Err(e));
-        }
-        let rx = self.rx.as_ref()?;
-        match rx.try_recv() {
-            Ok(r) => {
-                self.finish();
-                Some(r)
-            }
-            Err(mpsc::TryRecvError::Empty) => None,
-            Err(mpsc::TryRecvError::Disconnected) => {
-                self.finish();
-                Some(Err(AdaptError::FitThreadLost))
-            }
-        }
-    }
-
-    /// Blocks until the fit is done. After [`FitJob::try_take`] already returned the result
-    /// this reports [`AdaptError::FitThreadLost`].
-    pub fn join(mut self) -> Result<Hyper, AdaptError> {
-        if let Some(e) = self.failed.take() {
-            return Err(e);
-        }
-        let r = match self.rx.as_ref() {
-            Some(rx) => rx.recv().unwrap_or(Err(AdaptError::FitThreadLost)),
-            None => Err(AdaptError::FitThreadLost),
-        };
-        self.finish();
-        r
-    }
-
-    fn finish(&mut self) {
-        self.rx = None;
-        if let Some(h) = self.handle.take() {
-            // A panic inside the fit has already been reported as a lost result.
-            let _ = h.join();
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -384,16 +307,5 @@ mod tests {
             fit_hyperparameters(&set),
             Err(AdaptError::TooFewSamples(0))
         ));
-        let mut job = spawn_fit(set);
-        let mut got = None;
-        for _ in 0..1000 {
-            if let Some(r) = job.try_take() {
-                got = Some(r);
-                break;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(2));
-        }
-        assert!(matches!(got, Some(Err(AdaptError::TooFewSamples(0)))));
-        assert!(job.try_take().is_none());
     }
 }

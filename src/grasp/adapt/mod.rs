@@ -9,16 +9,18 @@
 //!
 //! | eq | where |
 //! |---|---|
-//! | 13 sample set S | [`SampleSet`], file format in `docs/formats/shaping-samples.md` |
+//! | 13 sample set S | [`SampleSet`], file format in `docs/formats/shaping-samples.md` (pure encoding here, the file I/O in `take::samples_file`) |
 //! | 14 context c = ᵒp | [`context_of`] |
 //! | 15 shaping parameters of a compliant hand | [`sample_from_compliant`] |
 //! | 16 squared-exponential kernel | [`Hyper`], [`Gpr`] |
 //! | 17–18 GPR with prior mean θ_d | [`Gpr::predict`], [`Gpr::predict_with_variance`] |
-//! | §7 "hyperparameters set manually" | [`fit_hyperparameters`], [`spawn_fit`] |
+//! | §7 "hyperparameters set manually" | [`fit_hyperparameters`] (run off the frame thread by `app::live::shaping`) |
 //!
 //! Real-time split: [`Gpr::predict`] is the only call meant for the haptic thread; it does
 //! not allocate once the model is built. Adding a sample is O(m²) and may allocate; fitting
-//! hyperparameters is O(m³) per iteration and runs on its own thread.
+//! hyperparameters is O(m³) per iteration. This module is pure (no threads, I/O or clocks,
+//! DESIGN §2): the live session's trainer thread (`app::live::shaping`) runs builds and fits
+//! off the frame thread, and `take::samples_file` reads and writes sample files.
 
 mod fit;
 mod gpr;
@@ -26,11 +28,11 @@ mod sample;
 mod samples;
 
 pub use fit::{
-    FitJob, fit_hyperparameters, log_marginal_likelihood, log_marginal_likelihood_with_gradient,
-    spawn_fit,
+    fit_hyperparameters, log_marginal_likelihood, log_marginal_likelihood_with_gradient,
 };
 pub use gpr::Gpr;
 pub use sample::{FingerSample, FingerSamples, sample_from_compliant, take_sample};
+pub(crate) use samples::file_error;
 pub use samples::{FORMAT_NAME, FORMAT_VERSION, SampleSet, ShapingSample};
 
 use crate::math::Pose;

@@ -1,12 +1,16 @@
 //! The per-object sample set S of eq 13 and its on-disk form
 //! (`docs/formats/shaping-samples.md`).
+//!
+//! Pure encoding and parsing only ([`SampleSet::to_json`], [`SampleSet::from_json`]):
+//! `grasp` does no I/O. Reading and writing files ([`SampleSet::load`], [`SampleSet::save`],
+//! atomically replaced) lives in `crate::take::samples_file`, beside the other files the
+//! program writes.
 
 use super::{AdaptError, FingerSample, FingerSamples, Hyper};
 use crate::grasp::{FingerShape, HandShape, MAX_FINGERS};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Value of the `format` field; lets a loader reject some other JSON file outright.
 pub const FORMAT_NAME: &str = "graspxr-shaping-samples";
@@ -98,13 +102,12 @@ impl SampleSet {
         None
     }
 
-    /// Writes the set as a version-1 JSON document. The data goes to a temporary file in
-    /// the same directory that is then renamed over `path`, so a crash mid-write leaves the
-    /// previous file intact rather than a truncated one.
-    pub fn save(&self, path: impl AsRef<Path>) -> Result<(), AdaptError> {
-        let path = path.as_ref();
+    /// The set as a version-1 JSON document, pretty-printed with a trailing newline (the
+    /// bytes [`SampleSet::save`] writes). `path` is only used in error messages; a set that
+    /// fails [`SampleSet::validate`] is refused, so no file ever holds one.
+    pub fn to_json(&self, path: &Path) -> Result<String, AdaptError> {
         if let Some(problem) = self.problem() {
-            return Err(file_err(
+            return Err(file_error(
                 path,
                 problem,
                 "fix the set in memory before saving; nothing was written",
@@ -127,23 +130,9 @@ impl SampleSet {
                 .collect(),
         };
         let mut text = serde_json::to_string_pretty(&doc)
-            .map_err(|e| file_err(path, format!("cannot encode: {e}"), "report this as a bug"))?;
+            .map_err(|e| file_error(path, format!("cannot encode: {e}"), "report this as a bug"))?;
         text.push('\n');
-        write_atomically(path, text.as_bytes())
-    }
-
-    /// Reads a set written by [`SampleSet::save`] (or by hand, see the format document).
-    /// Every failure is an [`AdaptError::File`] naming the file, never a panic.
-    pub fn load(path: impl AsRef<Path>) -> Result<SampleSet, AdaptError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            file_err(
-                path,
-                format!("cannot read: {e}"),
-                "check the path and permissions",
-            )
-        })?;
-        Self::from_json(path, &text)
+        Ok(text)
     }
 
     /// Parses the file contents; `path` is only used in error messages.
@@ -161,10 +150,10 @@ impl SampleSet {
             } else {
                 FIX_JSON
             };
-            file_err(path, format!("malformed JSON: {msg}"), fix)
+            file_error(path, format!("malformed JSON: {msg}"), fix)
         })?;
         let Some(obj) = value.as_object() else {
-            return Err(file_err(
+            return Err(file_error(
                 path,
                 "top level is not a JSON object".into(),
                 FIX_JSON,
@@ -173,14 +162,14 @@ impl SampleSet {
         match obj.get("format").and_then(|v| v.as_str()) {
             Some(FORMAT_NAME) => {}
             Some(other) => {
-                return Err(file_err(
+                return Err(file_error(
                     path,
                     format!("\"format\" is \"{other}\", not \"{FORMAT_NAME}\""),
                     "this is not a shaping-sample file; pick the right file",
                 ));
             }
             None => {
-                return Err(file_err(
+                return Err(file_error(
                     path,
                     "missing string field \"format\"".into(),
                     "add \"format\": \"graspxr-shaping-samples\" if this really is a sample set",
@@ -190,7 +179,7 @@ impl SampleSet {
         match obj.get("version").and_then(|v| v.as_u64()) {
             Some(FORMAT_VERSION) => {}
             Some(v) => {
-                return Err(file_err(
+                return Err(file_error(
                     path,
                     format!(
                         "version {v} is not supported (this build reads version {FORMAT_VERSION})"
@@ -199,7 +188,7 @@ impl SampleSet {
                 ));
             }
             None => {
-                return Err(file_err(
+                return Err(file_error(
                     path,
                     "missing or non-integer field \"version\"".into(),
                     "add \"version\": 1 if the file follows docs/formats/shaping-samples.md",
@@ -208,7 +197,7 @@ impl SampleSet {
         }
         // Parse again from the text (not the Value) so errors carry line and column.
         let doc: FileV1 = serde_json::from_str(text).map_err(|e| {
-            file_err(
+            file_error(
                 path,
                 format!("{e}"),
                 "edit the named field to match docs/formats/shaping-samples.md",
@@ -216,7 +205,7 @@ impl SampleSet {
         })?;
         let n = doc.prior.len();
         let prior = HandShape::from_fingers(&doc.prior).ok_or_else(|| {
-            file_err(
+            file_error(
                 path,
                 format!("\"prior\" has {n} fingers, expected 1 to {MAX_FINGERS}"),
                 "list one {sigma, rho, phi, z} object per finger",
@@ -227,7 +216,7 @@ impl SampleSet {
             let fingers = FingerSamples::from_fingers(&fs.fingers)
                 .filter(|f| f.n == n)
                 .ok_or_else(|| {
-                    file_err(
+                    file_error(
                         path,
                         format!(
                             "sample {s} has {} fingers but the prior has {n}",
@@ -249,7 +238,7 @@ impl SampleSet {
             samples,
         };
         if let Some(problem) = set.problem() {
-            return Err(file_err(
+            return Err(file_error(
                 path,
                 problem,
                 "edit that field to a finite, non-empty value or delete the sample",
@@ -259,54 +248,15 @@ impl SampleSet {
     }
 }
 
-fn file_err(path: &Path, problem: String, fix: &'static str) -> AdaptError {
-    // Keep the message one line even if a serde message ever contains a newline.
+/// An [`AdaptError::File`] naming `path`, its message kept to one line even if a serde
+/// message ever contains a newline.
+pub(crate) fn file_error(path: &Path, problem: String, fix: &'static str) -> AdaptError {
     let problem = problem.replace(['\n', '\r'], " ");
     AdaptError::File {
         path: path.to_path_buf(),
         problem,
         fix,
     }
-}
-
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), AdaptError> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let Some(name) = path.file_name() else {
-        return Err(file_err(
-            path,
-            "path has no file name".into(),
-            "give a file path, not a directory",
-        ));
-    };
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".tmp{}", std::process::id()));
-    let tmp = dir.join(tmp_name);
-    let io = |e: std::io::Error, what: &str| {
-        file_err(
-            path,
-            format!("cannot {what}: {e}"),
-            "check that the directory exists, is writable and has space",
-        )
-    };
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp).map_err(|e| io(e, "create temporary file"))?;
-        f.write_all(bytes).map_err(|e| io(e, "write"))?;
-        f.sync_all().map_err(|e| io(e, "flush"))?;
-        drop(f);
-        std::fs::rename(&tmp, path).map_err(|e| io(e, "replace the file"))
-    })();
-    if result.is_err() {
-        // Best effort: the temporary file is garbage once the rename did not happen.
-        let _ = std::fs::remove_file(&tmp);
-    } else if let Ok(d) = std::fs::File::open(&dir) {
-        // Persist the rename itself; not all platforms allow syncing a directory.
-        let _ = d.sync_all();
-    }
-    result
 }
 
 /// Version-1 document layout. Private: the in-memory types stay free to change while the
@@ -387,12 +337,15 @@ mod tests {
     #[test]
     fn from_json_round_trip_in_memory() {
         let s = set();
-        let dir = std::env::temp_dir().join(format!("graspxr-samples-unit-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("temp dir");
-        let p = dir.join("mug.json");
-        s.save(&p).expect("save");
-        let back = SampleSet::load(&p).expect("load");
+        let p = Path::new("mug.json");
+        let text = s.to_json(p).expect("encode");
+        assert!(text.ends_with("}\n"), "{text}");
+        let back = SampleSet::from_json(p, &text).expect("parse");
         assert_eq!(back, s);
-        let _ = std::fs::remove_dir_all(&dir);
+        // Encoding is a fixed point: what is read back encodes to the same bytes.
+        assert_eq!(back.to_json(p).expect("encode again"), text);
+        let mut bad = s.clone();
+        bad.samples[0].context.y = f64::INFINITY;
+        assert!(bad.to_json(p).is_err());
     }
 }

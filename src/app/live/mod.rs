@@ -1,0 +1,659 @@
+//! A live session: the real-time loop running a scene with a live device (the mouse, the
+//! scripted operator as a demo, or a tracked headset device), the panel's model, shaping
+//! samples and their GPR models, recording, and review of takes. Window-agnostic: the
+//! desktop window and the headset call [`LiveSession::pump`] once per displayed frame, hand
+//! the panel's actions to [`LiveSession::apply`], and fill their frame with
+//! [`LiveSession::build_frame`]: the live snapshot, or the reviewed take A with its ghost
+//! reference hand, or A and B side by side.
+//!
+//! The session is wiring between parts with one job each (DESIGN §1 threads):
+//!
+//! | part | job | thread |
+//! |---|---|---|
+//! | [`setup`] | builds the tick: world, pipeline, device | caller, once |
+//! | [`loop_client`] | commands to the loop, snapshot and statistics back, retired models dropped | frame |
+//! | [`recording`] | takes through the one recorder thread ([`crate::take::SessionRecorder`]) | recorder |
+//! | [`review`] | take A under review, take B compared in lockstep | frame |
+//! | [`shaping`] | sample sets; GPR builds and hyperparameter fits | trainer |
+//! | [`files`] | opening takes, listing them, sample files | file worker |
+//!
+//! The frame thread never waits on the disk or on an O(m³) build: it queues jobs and, in
+//! [`LiveSession::pump`], takes whatever the threads have finished. A model the trainer
+//! built reaches the real-time loop through `Command::SetModel` (moved, prebuilt); the
+//! model it replaces comes back on the retire ring and is dropped here.
+
+pub mod files;
+pub mod loop_client;
+pub mod recording;
+pub mod review;
+pub mod setup;
+pub mod shaping;
+
+pub use shaping::{FitJob, spawn_fit};
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use self::files::{FileError, FileJob, FileResult, FileWorker, TakeRole};
+use self::loop_client::{LoopClient, LoopError};
+use self::recording::{Recording, RecordingError, RecordingEvent};
+use self::review::{Review, ReviewError, is_review_action};
+use self::setup::MouseLink;
+use self::shaping::{Shaping, ShapingError, ShapingEvent};
+use super::demo::{self, DemoError};
+use crate::device::HapticDevice;
+use crate::device::mouse::MouseMapper;
+use crate::grasp::adapt::SampleSet;
+use crate::grasp::shape::Morphology;
+use crate::hand::{HandPose, HandRig, IkSolver, WristMode};
+use crate::record::TickRecord;
+use crate::render::frame::HandPosers;
+use crate::render::{FrameDesc, Layers, SceneBinding};
+use crate::rt::runner::{self, Command, RtConfig};
+use crate::rt::stats::LoopStats;
+use crate::rt::tick::Tick;
+use crate::sim::{Scene, World};
+use crate::ui::{UiAction, UiModel};
+
+/// Where the live fingertips come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LiveDevice {
+    /// Mouse and keyboard ([`crate::device::mouse`]).
+    Mouse,
+    /// The scene's task played by the scripted operator (a self-running demo).
+    Scripted,
+}
+
+#[derive(Clone, Debug)]
+pub struct LiveOptions {
+    pub scene: PathBuf,
+    pub hand: Option<Morphology>,
+    pub device: LiveDevice,
+    pub rate_hz: f64,
+    /// Takes and sample files are written here and the take list is read from here.
+    pub takes_dir: PathBuf,
+    /// Ask for real-time scheduling (falls back cleanly).
+    pub realtime_priority: bool,
+    /// A `graspxr calibrate` file: haptic-arm devices (today the scripted operator) are read
+    /// through [`crate::device::calibrated::Calibrated`] with device → world =
+    /// [`crate::app::calibrate::default_stage_to_world`] ∘ device → stage, so the rendered
+    /// hand sits on the animator's fingers. `None`: device frame = world frame, as before.
+    /// The mouse ignores it (it has no physical frame).
+    pub calibration: Option<PathBuf>,
+    /// Workspace scale s of eq 4 for a haptic arm (`None`: the paper's 2.5, a small desk
+    /// workspace magnified over the scene). The headset sets 1: colocated, the drawn hand
+    /// sits on the fingers in the thimbles.
+    pub workspace_scale: Option<f64>,
+}
+
+/// Why a panel action failed: the part's own error. The panel shows it as one line
+/// ([`LiveSession::last_error`]).
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    #[error(transparent)]
+    Loop(#[from] LoopError),
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
+    #[error(transparent)]
+    Review(#[from] ReviewError),
+    #[error(transparent)]
+    Shaping(#[from] ShapingError),
+    #[error(transparent)]
+    Files(#[from] FileError),
+}
+
+/// How long [`LiveSession::stop`] waits for the recorder to finish a take.
+const FINISH_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Per-finger normal force magnitudes |f_i · n_i| of a record, newtons (0 out of contact).
+fn normal_forces(record: &TickRecord) -> Vec<f64> {
+    (0..record.output.n)
+        .map(|i| match record.output.contacts[i] {
+            Some(c) => record.output.wrenches[i].force.dot(c.normal).abs(),
+            None => 0.0,
+        })
+        .collect()
+}
+
+pub struct LiveSession {
+    pub model: UiModel,
+    pub scene: Scene,
+    pub hand: Morphology,
+    pub rig: HandRig,
+    rt: LoopClient,
+    recording: Recording,
+    review: Review,
+    shaping: Shaping,
+    files: FileWorker,
+    mouse: Option<MouseLink>,
+    ik: IkSolver,
+    /// IK for the hands [`Self::build_frame`] draws (A, A's ghost, B, B's ghost).
+    posers: HandPosers,
+    takes_dir: PathBuf,
+    /// Last thing that went wrong (shown by the window's status line), one line.
+    pub last_error: Option<String>,
+}
+
+impl LiveSession {
+    pub fn start(opts: &LiveOptions) -> Result<Self, DemoError> {
+        let scene = Scene::load(&opts.scene)?;
+        let hand = opts.hand.unwrap_or_else(|| scene.default_hand());
+        let (tick, mouse) = setup::live_tick(opts, &scene, hand)?;
+        Self::from_tick(opts, scene, hand, tick, mouse)
+    }
+
+    /// A session whose fingertips come from `device`, placed in the world already and
+    /// colocated with what is displayed: the grasper's workspace scale is 1 (eq 4), so the
+    /// drawn hand sits on the tracked fingers (the headset's `xr-hands`/`xr-controllers`).
+    pub fn start_colocated(
+        opts: &LiveOptions,
+        device: Box<dyn HapticDevice>,
+        label: &'static str,
+    ) -> Result<Self, DemoError> {
+        let scene = Scene::load(&opts.scene)?;
+        let hand = opts.hand.unwrap_or_else(|| scene.default_hand());
+        let tick = setup::colocated_tick(&scene, hand, device)?;
+        let mut session = Self::from_tick(opts, scene, hand, tick, None)?;
+        session.model.status.device = label;
+        Ok(session)
+    }
+
+    fn from_tick(
+        opts: &LiveOptions,
+        scene: Scene,
+        hand: Morphology,
+        tick: Tick<World>,
+        mouse: Option<MouseLink>,
+    ) -> Result<Self, DemoError> {
+        let shape = scene.task.shape_for(hand);
+        let header = demo::take_header(&scene, hand, &tick.physics, opts.rate_hz);
+        let sets = tick
+            .physics
+            .objects()
+            .iter()
+            .map(|o| SampleSet::new(o.name.clone(), hand.name(), shape, Default::default()))
+            .collect();
+        let part = |what: &str, e: &dyn std::fmt::Display| DemoError::Io {
+            path: what.into(),
+            why: e.to_string(),
+        };
+        let shaping = Shaping::new(sets).map_err(|e| part("trainer thread", &e))?;
+        let files = FileWorker::spawn().map_err(|e| part("file thread", &e))?;
+        let config = RtConfig {
+            rate_hz: opts.rate_hz,
+            realtime_priority: opts.realtime_priority,
+            stop_when_device_finishes: false,
+            ..RtConfig::default()
+        };
+        let (rt, records) = LoopClient::connect(runner::spawn(tick, config)?);
+        let recording = Recording::spawn(records, opts.takes_dir.clone(), header.clone())
+            .map_err(|e| part("recorder thread", &e))?;
+        let rig = HandRig::procedural(hand);
+        let ik = IkSolver::new(&rig);
+        let mut model = UiModel::new(hand, shape);
+        model.samples = header
+            .objects
+            .iter()
+            .map(|o| (o.name.clone(), Vec::new()))
+            .collect();
+        model.selected_object = 1.min(model.samples.len().saturating_sub(1));
+        model.status.device = match opts.device {
+            LiveDevice::Mouse => "mouse",
+            LiveDevice::Scripted => "scripted operator",
+        };
+        // Set-up, not a frame: the first listing may read the folder here.
+        model.takes = files::list_takes(&opts.takes_dir);
+        Ok(Self {
+            model,
+            scene,
+            hand,
+            rig,
+            rt,
+            recording,
+            review: Review::default(),
+            shaping,
+            files,
+            mouse,
+            ik,
+            posers: HandPosers::default(),
+            takes_dir: opts.takes_dir.clone(),
+            last_error: None,
+        })
+    }
+
+    /// Contact sounds on the sound card (silent after one warning without one), knowing
+    /// each object's mass for the impact clicks; fixed bodies count as immovable.
+    pub fn contact_audio(&self) -> crate::audio::ContactAudio {
+        let mut audio = crate::audio::ContactAudio::live(crate::audio::AudioParams::default());
+        let masses: Vec<f64> = self
+            .scene
+            .objects
+            .iter()
+            .map(|o| {
+                if o.body == crate::sim::BodyKind::Fixed {
+                    0.0
+                } else {
+                    o.mass_kg
+                }
+            })
+            .collect();
+        audio.set_object_masses(&masses);
+        audio
+    }
+
+    /// The mouse mapper (mouse device only): feed it events, then [`Self::send_mouse`].
+    pub fn mouse(&mut self) -> Option<&mut MouseMapper> {
+        self.mouse.as_mut().map(|(m, _)| m)
+    }
+
+    /// Publishes the mapper's intent to the loop.
+    pub fn send_mouse(&mut self) {
+        if let Some((m, tx)) = &mut self.mouse {
+            tx.send(m.intent());
+        }
+    }
+
+    /// Once per displayed frame (`dt` = frame time): reads the loop's newest snapshot and
+    /// statistics, drops retired models, advances a review, and takes what the recorder,
+    /// the trainer and the file thread have finished (never waiting for them).
+    pub fn pump(&mut self, dt: f64) {
+        self.rt.pump();
+        self.model.status = self.rt.status(self.model.status.device);
+        self.review.advance(dt, &mut self.model);
+        let forces = normal_forces(self.display_record());
+        self.model.push_forces(&forces);
+        if let Some(b) = self.compare_record() {
+            let forces = normal_forces(b);
+            self.model.push_compare_forces(&forces);
+        }
+        // What the threads finished lands after this frame's review step, so the frame
+        // that receives a take starts showing it on the next pump, as any other change.
+        self.poll_recording();
+        self.poll_shaping();
+        self.poll_files();
+    }
+
+    /// Whether a take is being opened or finished, a model built or fitted, or a file read
+    /// or written: results [`Self::pump`] has yet to take.
+    pub fn busy(&self) -> bool {
+        self.recording.busy()
+            || self.shaping.busy()
+            || self.files.in_flight() > 0
+            || self.review.waiting()
+    }
+
+    fn fail(&mut self, e: impl Into<LiveError>) {
+        self.last_error = Some(one_line(&e.into().to_string()));
+    }
+
+    fn poll_recording(&mut self) {
+        while let Some(event) = self.recording.poll() {
+            match event {
+                Ok(RecordingEvent::Started(_)) => {}
+                Ok(RecordingEvent::Finished { .. }) => {
+                    let dir = self.takes_dir.clone();
+                    if let Err(e) = self.files.submit(FileJob::ListTakes { dir }) {
+                        self.fail(e);
+                    }
+                }
+                Err(e) => {
+                    // A take that could not start is not being recorded; one that broke
+                    // holds what was written before, so list it.
+                    self.model.recording = self.recording.is_open();
+                    self.fail(e);
+                    let dir = self.takes_dir.clone();
+                    let _ = self.files.submit(FileJob::ListTakes { dir });
+                }
+            }
+        }
+    }
+
+    fn poll_shaping(&mut self) {
+        while let Some(event) = self.shaping.poll() {
+            match event {
+                Ok(ShapingEvent::Model { object, model }) => {
+                    let model = model.map(|m| *m);
+                    if let Err(e) = self.rt.send(Command::SetModel { object, model }) {
+                        self.fail(e);
+                    }
+                }
+                Ok(ShapingEvent::Hyper { object, hyper }) => {
+                    self.model.hyper = hyper;
+                    self.model.samples[object].1 = self.shaping.rows(object);
+                }
+                Err(e) => self.fail(e),
+            }
+        }
+    }
+
+    fn poll_files(&mut self) {
+        while let Some(result) = self.files.try_result() {
+            let outcome: Result<(), LiveError> = match result {
+                FileResult::Takes(takes) => {
+                    self.model.takes = takes;
+                    Ok(())
+                }
+                FileResult::Opened {
+                    path,
+                    role,
+                    ticket,
+                    take,
+                } => self
+                    .review
+                    .opened(role, ticket, &path, take, &mut self.model)
+                    .map(|_| ())
+                    .map_err(LiveError::from),
+                FileResult::Saved { result, .. } => result.map_err(LiveError::from),
+                FileResult::Loaded { object, path, set } => self.loaded(object, path, set),
+            };
+            if let Err(e) = outcome {
+                self.fail(e);
+            }
+            // Review actions that waited for a take run now, in order.
+            while let Some(a) = self.review.next_queued() {
+                if let Err(e) = self.apply_one(a) {
+                    self.fail(e);
+                }
+            }
+        }
+    }
+
+    fn loaded(
+        &mut self,
+        object: usize,
+        path: PathBuf,
+        set: Result<Box<SampleSet>, FileError>,
+    ) -> Result<(), LiveError> {
+        let set = *set?;
+        let hyper = set.hyper;
+        self.shaping
+            .replace(object, set, self.model.shape.n, path)?;
+        self.model.hyper = hyper;
+        self.model.samples[object].1 = self.shaping.rows(object);
+        Ok(())
+    }
+
+    /// The record to draw: the live snapshot, or the reviewed take's frame.
+    pub fn display_record(&self) -> &TickRecord {
+        self.review.record().unwrap_or(self.rt.latest())
+    }
+
+    /// Take B's record shown beside A (same time since its start), while comparing.
+    pub fn compare_record(&self) -> Option<&TickRecord> {
+        self.review.compare_record()
+    }
+
+    /// Whether a take is under review (A), so [`Self::build_frame`] draws it.
+    pub fn reviewing(&self) -> bool {
+        self.review.reviewing()
+    }
+
+    /// The renderer layers the panel's overlay toggles ask for (scene, hand and shadows on).
+    pub fn layers(&self) -> Layers {
+        let o = self.model.overlays;
+        Layers {
+            ghosts: o.reference_ghosts,
+            proxies: o.proxies,
+            force_arrows: o.force_arrows,
+            grasper_frame: o.grasper_frame,
+            friction_cones: o.friction_cones,
+            confidence_tint: o.confidence_tint,
+            ghost_hand: o.ghost_hand,
+            ..Layers::default()
+        }
+    }
+
+    /// Fills `frame` with what is displayed now, IK for every hand included: the live
+    /// snapshot (its hand on the compliant tips h̃); or, in review, take A's frame with, when
+    /// `layers.ghost_hand`, the translucent ghost hand on the reference tips h; and, while
+    /// comparing, take B beside it ([`crate::render::frame::COMPARE_OFFSET_M`] along +X,
+    /// tinted). `binding` is the scene's (its `rig` the one IK poses and the renderer
+    /// skins); `layers` usually [`Self::layers`]. The ghost hand is drawn in review only.
+    /// Call after [`Self::pump`], once per displayed frame.
+    pub fn build_frame(&mut self, frame: &mut FrameDesc, binding: &SceneBinding, layers: &Layers) {
+        let mut layers = *layers;
+        layers.ghost_hand &= self.reviewing();
+        let a = *self.display_record();
+        let b = self.compare_record().copied();
+        frame.build_takes(binding, &mut self.posers, &a, b.as_ref(), &layers);
+    }
+
+    /// The newest live snapshot.
+    pub fn latest(&self) -> &TickRecord {
+        self.rt.latest()
+    }
+
+    pub fn stats(&self) -> &LoopStats {
+        self.rt.stats()
+    }
+
+    /// The hand pose q (§4.5) for the displayed record (IK here, on the consumer side).
+    pub fn hand_pose(&mut self) -> HandPose {
+        let r = *self.display_record();
+        let out = &r.output;
+        self.ik
+            .solve(
+                &self.rig,
+                &out.grasper.pose,
+                &out.compliant[..out.n],
+                WristMode::Fixed,
+            )
+            .pose
+    }
+
+    fn samples_path(&self, object: usize) -> PathBuf {
+        let name = self
+            .shaping
+            .sets()
+            .get(object)
+            .map_or("object", |s| s.object.as_str());
+        self.takes_dir.join(format!(
+            "samples-{}-{}-{name}.json",
+            self.scene.name,
+            self.hand.name()
+        ))
+    }
+
+    /// Carries out the panel's actions. Failures are kept in [`Self::last_error`] (one line)
+    /// rather than returned: a bad click must never end the session. Actions that need a
+    /// file or a model finish later, in [`Self::pump`] (their failures land there too).
+    pub fn apply(&mut self, actions: Vec<UiAction>) {
+        for a in actions {
+            if let Err(e) = self.apply_one(a) {
+                self.fail(e);
+            }
+        }
+    }
+
+    /// One action, dispatched to the part whose job it is.
+    fn apply_one(&mut self, action: UiAction) -> Result<(), LiveError> {
+        if is_review_action(&action) && self.review.waiting() {
+            self.review.queue(action);
+            return Ok(());
+        }
+        let object = self.model.selected_object;
+        match action {
+            UiAction::SetShape(shape) => self.rt.send(Command::SetShape(shape))?,
+            UiAction::ResetShape => {
+                let shape = self.scene.task.shape_for(self.hand);
+                self.model.shape = shape;
+                self.rt.send(Command::SetShape(shape))?;
+            }
+            UiAction::SetAdaptation(on) => self.rt.send(Command::SetAdaptation(on))?,
+            UiAction::SetHaptics(on) => self.rt.send(Command::SetHaptics(on))?,
+            UiAction::SetHyper(h) => self.shaping.set_hyper(object, h)?,
+            UiAction::FitHyper => self.shaping.fit(object)?,
+            UiAction::AddSample { object } => {
+                let r = *self.rt.latest();
+                self.shaping.add_sample(object, &r)?;
+                self.model.samples[object].1 = self.shaping.rows(object);
+            }
+            UiAction::DeleteSample { object, index } => {
+                self.shaping.delete_sample(object, index)?;
+                self.model.samples[object].1 = self.shaping.rows(object);
+            }
+            UiAction::SaveSamples { object } => {
+                let set = Box::new(self.shaping.set(object)?.clone());
+                let path = self.samples_path(object);
+                self.files.submit(FileJob::SaveSamples { path, set })?;
+            }
+            UiAction::LoadSamples { object } => {
+                self.shaping.set(object)?;
+                let path = self.samples_path(object);
+                self.files.submit(FileJob::LoadSamples { object, path })?;
+            }
+            UiAction::StartRecording => {
+                self.recording.start()?;
+                self.model.recording = true;
+            }
+            UiAction::StopRecording => {
+                self.model.recording = false;
+                self.recording.stop()?;
+            }
+            UiAction::OpenTake(k) => self.open_take(k, TakeRole::Review)?,
+            UiAction::CompareTake(k) => self.open_take(k, TakeRole::Compare)?,
+            UiAction::StopCompare => self.review.stop_compare(&mut self.model),
+            UiAction::PlayPause => Review::play_pause(&mut self.model),
+            UiAction::Seek(t) => Review::seek(&mut self.model, t),
+            UiAction::SetOverlays(_) | UiAction::SetDisplay(_) => {}
+        }
+        Ok(())
+    }
+
+    fn open_take(&mut self, k: usize, role: TakeRole) -> Result<(), LiveError> {
+        if role == TakeRole::Compare && !self.review.reviewing() {
+            return Err(ReviewError::NothingReviewed.into());
+        }
+        let path = self
+            .model
+            .takes
+            .get(k)
+            .ok_or(ReviewError::NoSuchTake(k))?
+            .clone();
+        let ticket = self.review.request(role)?;
+        self.files
+            .submit(FileJob::OpenTake { path, role, ticket })?;
+        Ok(())
+    }
+
+    /// Leaves review and shows the live loop again.
+    pub fn close_review(&mut self) {
+        self.review.close(&mut self.model);
+    }
+
+    /// Stops recording (finishing the take) and the loop (device forces go to zero).
+    pub fn stop(mut self) -> Result<Option<(PathBuf, u64)>, DemoError> {
+        self.model.recording = false;
+        let take = self
+            .recording
+            .finish(FINISH_TIMEOUT)
+            .map_err(|e| DemoError::Io {
+                path: self.takes_dir.display().to_string(),
+                why: e.to_string(),
+            })?;
+        self.rt.stop().map_err(|e| match e {
+            LoopError::Rt(e) => DemoError::from(e),
+            other => DemoError::Io {
+                path: "real-time loop".into(),
+                why: other.to_string(),
+            },
+        })?;
+        Ok(take)
+    }
+}
+
+/// One line, whatever the error's own formatting.
+fn one_line(message: &str) -> String {
+    let lines: Vec<&str> = message
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
+    lines.join("; ")
+}
+
+/// Where live takes go by default.
+pub fn default_takes_dir() -> PathBuf {
+    Path::new("out").join("takes")
+}
+
+/// Synthetic records and shapes for the parts' unit tests (no loop, no scene).
+#[cfg(test)]
+pub(crate) mod test_support {
+    use crate::grasp::pipeline::PipelineOutput;
+    use crate::grasp::proxy::ProxyContact;
+    use crate::grasp::{FingerShape, HandShape};
+    use crate::math::Pose;
+    use crate::record::{MAX_OBJECTS, TickRecord};
+    use glam::DVec3;
+
+    /// A tripod prior: three fingers around the grasp axis.
+    pub fn prior() -> HandShape {
+        let f = |phi: f64| FingerShape {
+            sigma: 0.5,
+            rho: 0.01,
+            phi,
+            z: 0.0,
+        };
+        HandShape::from_fingers(&[f(0.0), f(2.1), f(-2.1)]).expect("3 fingers")
+    }
+
+    /// Tick `tick` of a loop with two objects and the hand open in the air.
+    pub fn record(tick: u64) -> TickRecord {
+        TickRecord {
+            tick,
+            time_s: tick as f64 * 1e-3,
+            phase: 0,
+            input: crate::grasp::grasper::FingertipInput {
+                thumb: DVec3::X,
+                index: DVec3::Y,
+                index_dir: None,
+            },
+            output: PipelineOutput::empty(prior()),
+            applied_forces: [DVec3::ZERO; 2],
+            object_count: 2,
+            objects: [Pose::IDENTITY; MAX_OBJECTS],
+        }
+    }
+
+    /// Every finger touching `object`, the compliant tips 2–3 cm off the grasp axis.
+    pub fn contact_record(object: usize) -> TickRecord {
+        let mut r = record(100);
+        let out = &mut r.output;
+        for (i, phi) in [0.1f64, 2.0, -2.2].into_iter().enumerate() {
+            let rho = 0.02 + 0.005 * i as f64;
+            out.compliant[i] = Pose::from_translation(DVec3::new(
+                rho * phi.cos(),
+                rho * phi.sin(),
+                0.003 * i as f64,
+            ));
+            out.contacts[i] = Some(ProxyContact {
+                object,
+                normal: DVec3::X,
+                point: out.compliant[i].translation,
+                depth: 0.0,
+                sliding: false,
+                twisting: false,
+            });
+        }
+        r.objects[object] = Pose::from_translation(DVec3::new(0.0, 0.0, -0.01));
+        r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn errors_show_as_one_line() {
+        assert_eq!(one_line("a\n  b\n\nc "), "a; b; c");
+        let e = LiveError::from(ShapingError::TooFewToFit {
+            object: "block".into(),
+        });
+        assert_eq!(
+            e.to_string(),
+            "block: fitting needs at least 2 shaping samples; add some first"
+        );
+    }
+}
