@@ -57,10 +57,15 @@ fn a_calibrated_scripted_session_reads_in_the_world_frame() {
     cal.save(&file).unwrap();
 
     let mut s = LiveSession::start(&options(&dir, Some(file))).expect("session");
+    // Wait for the loop's own tick count (generously: a loaded machine is slow, not wrong),
+    // polling each millisecond; the test goes on from the condition, not the time.
     let t0 = Instant::now();
-    while s.latest().tick < 50 && t0.elapsed() < Duration::from_secs(5) {
-        std::thread::sleep(Duration::from_millis(5));
+    loop {
         s.pump(0.0);
+        if s.latest().tick >= 50 || t0.elapsed() > Duration::from_secs(30) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(1));
     }
     let u = s.latest().input;
     assert!(s.latest().tick >= 50, "the loop is not ticking");

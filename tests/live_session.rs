@@ -34,24 +34,53 @@ const VIEW: ViewBasis = ViewBasis {
     metres_per_pixel: 0.001,
 };
 
-/// Pumps the session like a 60 Hz window for `seconds` of wall time.
-fn run_for(s: &mut LiveSession, seconds: f64, mut each: impl FnMut(&mut LiveSession)) {
+/// How long any wait for the loop or the session's threads may take before the test
+/// fails: generous, so a loaded machine is slow rather than wrong.
+const PATIENCE: Duration = Duration::from_secs(30);
+
+/// One displayed frame, in the loop's own time: 16 ticks at 1 kHz.
+const FRAME_S: f64 = 0.016;
+
+/// Pumps until `done` holds (checked after each pump), failing after [`PATIENCE`]. Polls
+/// every millisecond; what the test goes on with is the condition, never the time waited.
+fn wait_until(s: &mut LiveSession, what: &str, mut done: impl FnMut(&LiveSession) -> bool) {
     let t0 = Instant::now();
-    while t0.elapsed().as_secs_f64() < seconds {
+    loop {
+        s.pump(0.0);
+        if done(s) {
+            return;
+        }
+        assert!(
+            t0.elapsed() < PATIENCE,
+            "no {what} within {PATIENCE:?} (loop at tick {}, last error {:?})",
+            s.latest().tick,
+            s.last_error
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// Waits until every file, take and model asked for has come back ([`LiveSession::busy`]).
+fn settle(s: &mut LiveSession) {
+    wait_until(s, "answer from the session's threads", |s| !s.busy());
+}
+
+/// Runs like a 60 Hz window for `seconds` of the loop's time: `each` frame, the mouse's
+/// intent goes out and the test waits until the loop has run one more frame's ticks.
+fn run_for(s: &mut LiveSession, seconds: f64, mut each: impl FnMut(&mut LiveSession)) {
+    s.pump(0.0);
+    let t0 = s.latest().time_s;
+    while s.latest().time_s - t0 < seconds {
         each(s);
         s.send_mouse();
-        std::thread::sleep(Duration::from_millis(16));
-        s.pump(0.016);
+        let t = s.latest().time_s;
+        wait_until(s, "loop frame", |s| s.latest().time_s >= t + FRAME_S);
     }
 }
 
 /// The first snapshot is the loop's initial record; wait for real ticks.
 fn wait_for_first_ticks(s: &mut LiveSession) {
-    let t0 = Instant::now();
-    while s.latest().tick < 10 && t0.elapsed() < Duration::from_secs(5) {
-        std::thread::sleep(Duration::from_millis(5));
-        s.pump(0.0);
-    }
+    wait_until(s, "ticks", |s| s.latest().tick >= 10);
     assert!(s.latest().tick >= 10, "the loop is not ticking");
 }
 
@@ -135,8 +164,9 @@ fn a_slider_dragged_in_the_panel_reshapes_the_hand_on_the_loop() {
     let wanted = h.state().model.shape.fingers[1].sigma;
     assert!(wanted > before + 0.3);
     // The loop picks it up within a few ticks.
-    std::thread::sleep(Duration::from_millis(100));
-    h.state_mut().pump(0.1);
+    wait_until(h.state_mut(), "σ index on the loop", |s| {
+        (s.latest().output.theta.fingers[1].sigma - wanted).abs() < 1e-12
+    });
     let theta = h.state().latest().output.theta;
     assert!(
         (theta.fingers[1].sigma - wanted).abs() < 1e-12,
@@ -165,13 +195,24 @@ fn record_review_and_shaping_samples() {
     ]);
     assert!(s.last_error.is_none(), "{:?}", s.last_error);
     assert_eq!(s.model.samples[block].1.len(), 1);
+    // The trainer builds the model off the frame thread; the loop adapts once it arrives.
     run_for(&mut s, 0.3, |_| {});
+    wait_until(&mut s, "adaptation on the loop", |s| {
+        s.latest().output.adapted_object.is_some()
+    });
     assert_eq!(s.latest().output.adapted_object, Some(block));
     s.apply(vec![UiAction::SaveSamples { object: block }]);
+    settle(&mut s);
     assert!(s.last_error.is_none(), "{:?}", s.last_error);
+    let saved = opts
+        .takes_dir
+        .join("samples-lift-block-tripod-block-100g.json");
+    let back = graspxr::grasp::adapt::SampleSet::load(&saved).expect("the samples were saved");
+    assert_eq!(back.samples.len(), 1);
 
     // Stop: the take is on disk, listed, and reads back with the loop's rate.
     s.apply(vec![UiAction::StopRecording]);
+    settle(&mut s);
     assert!(s.last_error.is_none(), "{:?}", s.last_error);
     assert_eq!(s.model.takes.len(), 1);
     let take = graspxr::take::format::Take::open(&s.model.takes[0]).unwrap();
@@ -182,8 +223,10 @@ fn record_review_and_shaping_samples() {
         "no tick lost while recording"
     );
 
-    // Review: open, seek to the middle; the displayed record is the take's.
+    // Review: open, seek to the middle; the displayed record is the take's (the seek waits
+    // for the take, which the file thread reads).
     s.apply(vec![UiAction::OpenTake(0), UiAction::Seek(span * 0.5)]);
+    settle(&mut s);
     s.pump(0.0);
     let shown = s.display_record().time_s - take.frames[0].time_s;
     assert!(
@@ -244,6 +287,7 @@ fn two_takes_compare_in_lockstep_and_bad_takes_are_one_line_errors() {
         m.key(MouseKey::Close, 0.016);
     });
     // A take of another scene, and a corrupt one, next to them (listed after the next stop).
+    wait_until(&mut s, "first take listed", |s| !s.model.takes.is_empty());
     let first = Take::open(&s.model.takes[0]).unwrap();
     let mut other = first.header.clone();
     other.scene = "another-scene".into();
@@ -258,6 +302,7 @@ fn two_takes_compare_in_lockstep_and_bad_takes_are_one_line_errors() {
     )
     .unwrap();
     s.apply(vec![UiAction::StopRecording]);
+    settle(&mut s);
     assert!(s.last_error.is_none(), "{:?}", s.last_error);
     let names: Vec<String> = s
         .model
@@ -286,6 +331,7 @@ fn two_takes_compare_in_lockstep_and_bad_takes_are_one_line_errors() {
     assert!(e.contains("open a take") && !e.contains('\n'), "{e}");
 
     s.apply(vec![UiAction::OpenTake(0)]);
+    settle(&mut s);
     s.pump(0.0);
     let binding = hands_only_binding(&s);
     let mut frame = FrameDesc::default();
@@ -298,6 +344,7 @@ fn two_takes_compare_in_lockstep_and_bad_takes_are_one_line_errors() {
     // Bad B takes: one line each, and A stays reviewed alone.
     for (k, wanted) in [(3, "zz-corrupt"), (2, "same scene and hand")] {
         s.apply(vec![UiAction::CompareTake(k)]);
+        settle(&mut s);
         let e = s.last_error.take().expect("an error");
         assert!(e.contains(wanted) && !e.contains('\n'), "take {k}: {e}");
         assert!(s.model.compare.is_none() && s.compare_record().is_none());
@@ -305,6 +352,7 @@ fn two_takes_compare_in_lockstep_and_bad_takes_are_one_line_errors() {
 
     // Compare A with B: one scrubber as long as the longer take.
     s.apply(vec![UiAction::CompareTake(1)]);
+    settle(&mut s);
     assert!(s.last_error.is_none(), "{:?}", s.last_error);
     assert_eq!(s.model.compare.as_ref().unwrap().name, "live-002.gxtake");
     let r = s.model.replay.unwrap();
