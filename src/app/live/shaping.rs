@@ -81,8 +81,8 @@ pub enum TrainResult {
 }
 
 /// The trainer thread: runs [`TrainJob`]s in order, skipping a build that a later build of
-/// the same object in the queue supersedes. Dropping it lets the job at hand finish and
-/// joins the thread.
+/// the same object in the queue supersedes. Dropping it lets the job at hand finish, drops
+/// the rest, and joins the thread.
 pub struct Trainer {
     jobs: Option<mpsc::Sender<TrainJob>>,
     results: mpsc::Receiver<TrainResult>,
@@ -121,8 +121,11 @@ impl Trainer {
 }
 
 impl Drop for Trainer {
+    /// Ends the thread after the job at hand: with the result channel gone, its next send
+    /// fails and it returns without running what is still queued.
     fn drop(&mut self) {
         self.jobs = None;
+        self.results = mpsc::channel().1;
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
