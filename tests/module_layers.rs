@@ -101,6 +101,11 @@ const ALLOWED: &[(&str, &[&str], &str)] = &[
         "the panel edits θ and GPR settings (grasp) and maps the mouse (device)",
     ),
     (
+        "study",
+        &["math", "types", "geom", "grasp", "sim", "hand", "device", "rt", "take"],
+        "tasks as protocols: plans the operator's script (device, rt's safety limits), scores takes",
+    ),
+    (
         "bench",
         &[
             "math", "clock", "types", "colocate", "geom", "grasp", "sim", "hand", "device", "rt",
@@ -112,7 +117,7 @@ const ALLOWED: &[(&str, &[&str], &str)] = &[
         "app",
         &[
             "math", "clock", "types", "colocate", "geom", "grasp", "sim", "hand", "device", "rt",
-            "take", "audio", "gpu", "render", "xr", "ui", "bench",
+            "take", "audio", "gpu", "render", "xr", "ui", "study", "bench",
         ],
         "composition root: wires everything",
     ),
@@ -700,8 +705,8 @@ use crate::clock::thread_cpu_seconds;
     // A module the table does not know is reported, not silently allowed.
     assert_eq!(
         check_file(
-            "src/study/mod.rs",
-            &["study"],
+            "src/plugins/mod.rs",
+            &["plugins"],
             "use crate::take::Take;\n",
             &table
         )
