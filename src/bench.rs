@@ -8,6 +8,7 @@
 //!
 //! Every case runs on the calling thread only (one core), after a warm-up.
 
+use crate::clock::thread_cpu_seconds;
 use crate::geom::shapes::{self, ShapeError};
 use crate::geom::{MeshBvh, TriMesh};
 use crate::grasp::HandShape;
@@ -24,14 +25,6 @@ use std::time::Instant;
 
 /// Haptic update rate the benchmark paths are sampled at.
 pub const BENCH_RATE_HZ: f64 = 1000.0;
-
-/// Reads the calling thread's CPU clock in seconds.
-pub fn thread_cpu_seconds() -> f64 {
-    match nix::time::clock_gettime(nix::time::ClockId::CLOCK_THREAD_CPUTIME_ID) {
-        Ok(ts) => ts.tv_sec() as f64 + ts.tv_nsec() as f64 * 1e-9,
-        Err(_) => 0.0,
-    }
-}
 
 /// p50/p99/max of a set of samples, microseconds.
 #[derive(Clone, Copy, Debug, Default, Serialize)]

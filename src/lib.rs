@@ -12,6 +12,7 @@
 pub mod app;
 pub mod audio;
 pub mod bench;
+pub mod clock;
 pub mod device;
 pub mod geom;
 pub mod gpu;
@@ -23,5 +24,6 @@ pub mod render;
 pub mod rt;
 pub mod sim;
 pub mod take;
+pub mod types;
 pub mod ui;
 pub mod xr;

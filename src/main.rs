@@ -277,6 +277,11 @@ struct BenchArgs {
     render: bool,
 }
 
+/// Counts heap operations on the real-time thread (`rt_allocations` of `bench --loop`,
+/// `rt.allocations` of the demo's summary.json).
+#[global_allocator]
+static ALLOC: graspxr::rt::alloc_count::RtAllocCounter = graspxr::rt::alloc_count::RtAllocCounter;
+
 fn main() {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     if let Err(e) = run(Cli::parse()) {

@@ -1,6 +1,6 @@
 //! After warm-up, a pipeline update (grasper, GPR mean + variance, proxies, forces, Jacobian)
-//! makes zero heap allocations — the rule for anything on the real-time thread. Counted with
-//! a counting global allocator (allocation-counter), per thread.
+//! makes zero heap allocations and frees — the rule for anything on the real-time thread.
+//! Counted with the crate's counting global allocator (`rt::alloc_count`), per thread.
 
 use glam::DVec3;
 use graspxr::bench::random_samples;
@@ -11,6 +11,9 @@ use graspxr::grasp::pipeline::{Pipeline, PipelineConfig};
 use graspxr::grasp::shape::Morphology;
 use graspxr::math::Pose;
 use std::sync::Arc;
+
+#[global_allocator]
+static ALLOC: graspxr::rt::alloc_count::RtAllocCounter = graspxr::rt::alloc_count::RtAllocCounter;
 
 fn input(t: f64) -> FingertipInput {
     let aperture = 0.075 + 0.035 * (2.0 * std::f64::consts::PI * t / 1.3).sin();
@@ -46,7 +49,7 @@ fn pipeline_update_does_not_allocate_after_warm_up() {
     }
     let mut contacts = 0usize;
     let mut free = 0usize;
-    let info = allocation_counter::measure(|| {
+    let (_, heap) = graspxr::rt::alloc_count::measure(|| {
         for i in 1500..4500 {
             let t = i as f64 * dt;
             // Objects moving every tick (as physics would move them) is part of the update.
@@ -63,11 +66,8 @@ fn pipeline_update_does_not_allocate_after_warm_up() {
             free += out.n - out.fingers_in_contact();
         }
     });
-    assert_eq!(
-        info.count_total, 0,
-        "{} allocations ({} bytes) in 3000 updates",
-        info.count_total, info.bytes_total
-    );
+    let heap = heap.expect("the counting allocator is installed in this test binary");
+    assert!(heap.is_zero(), "{heap:?} in 3000 updates");
     // The path really exercised contact and free motion.
     assert!(
         contacts > 1000 && free > 1000,

@@ -15,6 +15,17 @@ use graspxr::rt::safety::SafetyLimits;
 use graspxr::rt::tick::{StaticScene, Tick, TickConfig};
 use std::sync::{Arc, Mutex};
 
+/// Counts heap operations on the threads the tests mark (the real-time thread marks itself).
+#[global_allocator]
+static ALLOC: graspxr::rt::alloc_count::RtAllocCounter = graspxr::rt::alloc_count::RtAllocCounter;
+
+/// Heap operations `f` makes on this thread, counted as on the real-time thread.
+fn heap_ops(f: impl FnOnce()) -> graspxr::rt::alloc_count::AllocCounts {
+    graspxr::rt::alloc_count::measure(f)
+        .1
+        .expect("the counting allocator is installed in this test binary")
+}
+
 fn squeeze_script() -> Script {
     let mut s = Script::default();
     s.push(
@@ -169,16 +180,12 @@ fn offline_ticks_do_not_allocate_after_warm_up() {
         tick.step(dt);
     }
     let mut contacts = 0usize;
-    let info = allocation_counter::measure(|| {
+    let heap = heap_ops(|| {
         for _ in 0..2000 {
             contacts += tick.step(dt).output.fingers_in_contact();
         }
     });
-    assert_eq!(
-        info.count_total, 0,
-        "{} allocations in 2000 ticks",
-        info.count_total
-    );
+    assert!(heap.is_zero(), "{heap:?} in 2000 ticks");
     assert!(contacts > 0);
 }
 
@@ -205,11 +212,35 @@ fn realtime_thread_publishes_records_and_obeys_stop() {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     assert!(received >= 300);
-    assert!(handle.snapshot.read().tick >= last_tick.saturating_sub(64));
     handle.commands.push(Command::Stop).unwrap();
+    let t_stop = std::time::Instant::now();
+    while !handle.is_finished() {
+        assert!(
+            t_stop.elapsed().as_secs_f64() < 4.0,
+            "the loop obeys Stop within 4 s"
+        );
+        std::thread::yield_now();
+    }
+    // Stopped: every record it published reached the ring, in order, and the snapshot is
+    // the last of them (the triple buffer holds the newest write, nothing older).
+    while let Ok(r) = handle.records.pop() {
+        assert_eq!(r.tick, last_tick + 1, "records arrive in order, none lost");
+        last_tick = r.tick;
+        received += 1;
+    }
+    assert_eq!(handle.snapshot.read().tick, last_tick);
+    let summary = *handle.stats.read();
     let done = handle.join().unwrap();
-    assert!(done.stats.ticks >= received);
+    assert_eq!(done.stats.ticks, last_tick, "one record per tick");
+    assert_eq!(received, last_tick);
+    assert_eq!(
+        summary.ticks, done.stats.ticks,
+        "the final summary is published"
+    );
+    assert_eq!(summary.update_cpu.count, done.stats.update_cpu.count());
     assert_eq!(done.dropped_records, 0);
+    let heap = done.heap.expect("counted");
+    assert!(heap.is_zero(), "{heap:?} on the real-time thread");
 }
 
 /// The whole tick with the real physics (rapier, patched so a steady-state step reuses its
@@ -242,16 +273,12 @@ fn lift_scene_ticks_with_rapier_do_not_allocate_while_holding() {
         tick.step(dt);
     }
     let mut touching = 0usize;
-    let info = allocation_counter::measure(|| {
+    let heap = heap_ops(|| {
         for _ in 0..1500 {
             touching += tick.step(dt).output.fingers_in_contact();
         }
     });
-    assert_eq!(
-        info.count_total, 0,
-        "{} allocations in 1500 ticks",
-        info.count_total
-    );
+    assert!(heap.is_zero(), "{heap:?} in 1500 ticks");
     assert!(
         touching >= 1500 * 3,
         "the hand held the block ({touching} finger-ticks in contact)"
@@ -260,11 +287,11 @@ fn lift_scene_ticks_with_rapier_do_not_allocate_while_holding() {
 
 /// Models cross to the loop prebuilt and leave it through the `retired` ring: installing and
 /// replacing one allocates and frees nothing where the loop runs, and the replaced model
-/// comes back intact; with nobody draining, it is leaked and counted, never freed there.
+/// comes back intact; with the ring full, the swap is refused (model handed back, nothing
+/// applied, nothing leaked) until the ring has room.
 #[test]
 fn models_are_swapped_without_allocating_and_retired_off_thread() {
     use graspxr::grasp::adapt::{Gpr, Hyper};
-    use graspxr::rt::stats::LoopStats;
     let mut tick = setup(operator(), SafetyLimits::default());
     let shape = Morphology::Human.default_shape();
     let a = Gpr::new(shape, Hyper::default()).unwrap();
@@ -275,8 +302,7 @@ fn models_are_swapped_without_allocating_and_retired_off_thread() {
     })
     .unwrap();
     let (mut retire_tx, mut retired) = rtrb::RingBuffer::<Gpr>::new(1);
-    let mut stats = LoopStats::default();
-    let info = allocation_counter::measure(|| {
+    let heap = heap_ops(|| {
         let stop = runner::apply_command(
             &mut tick,
             Command::SetModel {
@@ -284,37 +310,59 @@ fn models_are_swapped_without_allocating_and_retired_off_thread() {
                 model: Some(a),
             },
             &mut retire_tx,
-            &mut stats,
         );
-        assert!(!stop);
-        runner::apply_command(
+        assert!(matches!(stop, Ok(false)));
+        let swapped = runner::apply_command(
             &mut tick,
             Command::SetModel {
                 object: 0,
                 model: Some(b),
             },
             &mut retire_tx,
-            &mut stats,
         );
+        assert!(matches!(swapped, Ok(false)));
     });
-    assert_eq!(info.count_total, 0, "{} allocations", info.count_total);
+    assert!(heap.is_zero(), "{heap:?}");
     assert_eq!(
         tick.pipeline.model(0).map(|m| m.hyper().length_scale),
         Some(0.05)
     );
     let back = retired.pop().expect("the first model came back");
     assert_eq!(back.hyper().length_scale, Hyper::default().length_scale);
-    // Ring full (one slot, not drained): the next replaced model is leaked and counted.
+    // Ring full (one slot, not drained): the swap is refused and the command comes back
+    // whole; the installed model stays.
     retire_tx.push(back).unwrap();
-    runner::apply_command(
-        &mut tick,
-        Command::SetModel {
+    let mut refused = None;
+    let heap = heap_ops(|| {
+        refused = runner::apply_command(
+            &mut tick,
+            Command::SetModel {
+                object: 0,
+                model: None,
+            },
+            &mut retire_tx,
+        )
+        .err();
+    });
+    assert!(heap.is_zero(), "{heap:?}");
+    assert!(matches!(
+        refused,
+        Some(Command::SetModel {
             object: 0,
-            model: None,
-        },
-        &mut retire_tx,
-        &mut stats,
+            model: None
+        })
+    ));
+    assert_eq!(
+        tick.pipeline.model(0).map(|m| m.hyper().length_scale),
+        Some(0.05)
     );
-    assert_eq!(stats.leaked_models, 1);
+    // Drained, the same command applies.
+    drop(retired.pop().unwrap());
+    let applied = runner::apply_command(&mut tick, refused.unwrap(), &mut retire_tx);
+    assert!(matches!(applied, Ok(false)));
     assert!(tick.pipeline.model(0).is_none());
+    assert_eq!(
+        retired.pop().map(|m| m.hyper().length_scale).ok(),
+        Some(0.05)
+    );
 }

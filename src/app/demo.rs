@@ -6,7 +6,7 @@
 //! the ring into the take, exactly as a live session with hardware would.
 
 use super::script::{self, Plan};
-use super::summary::{ObjectInfo, Summary, SummaryContext, summarize};
+use super::summary::{ObjectInfo, RealtimeSummary, Summary, SummaryContext, summarize};
 use crate::device::sim::{OperatorParams, ScriptedOperator};
 use crate::grasp::HandShape;
 use crate::grasp::adapt::{Gpr, Hyper, SampleSet};
@@ -239,7 +239,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     let contact_pair = trial.plan.contact_pair;
     let mut peak_contact: Option<f64> = None;
 
-    let (records, counters) = if opts.realtime {
+    let (records, counters, rt) = if opts.realtime {
         let config = RtConfig {
             rate_hz: opts.rate_hz,
             max_seconds: Some(trial_seconds(&trial)),
@@ -260,7 +260,15 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
         let finished = handle.join()?;
         recorder.stop()?;
         let take = Take::open(&take_path)?;
-        (take.frames, finished.tick.counters())
+        let rt = RealtimeSummary {
+            allocations: finished.heap.map(|h| h.allocations),
+            frees: finished.heap.map(|h| h.frees),
+            ticks: finished.stats.ticks,
+            overruns: finished.stats.overruns,
+            stalls: finished.stats.stalls,
+            dropped_records: finished.dropped_records,
+        };
+        (take.frames, finished.tick.counters(), Some(rt))
     } else {
         let mut writer = TakeWriter::create(&take_path, &header)?;
         let mut records: Vec<TickRecord> = Vec::with_capacity(max_ticks as usize);
@@ -290,7 +298,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
             return Err(e.into());
         }
         writer.finish()?;
-        (records, trial.tick.counters())
+        (records, trial.tick.counters(), None)
     };
 
     // Phase windows come from the operator's step index recorded in every tick.
@@ -326,6 +334,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     };
     let mut summary = summarize(&records, &ctx);
     summary.peak_contact_force_n = peak_contact;
+    summary.rt = rt;
 
     // Exports: glTF animation of the IK'd hand and the objects, CSV at the study rate.
     let take = Take::open(&take_path)?;

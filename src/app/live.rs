@@ -29,7 +29,7 @@ use crate::record::TickRecord;
 use crate::render::frame::HandPosers;
 use crate::render::{FrameDesc, Layers, SceneBinding};
 use crate::rt::runner::{self, Command, RtConfig, RtHandle};
-use crate::rt::stats::LoopStats;
+use crate::rt::stats::LoopSummary;
 use crate::rt::tick::{Tick, TickConfig};
 use crate::sim::{Scene, World};
 use crate::take::format::{Take, TakeWriter};
@@ -215,7 +215,7 @@ pub struct LiveSession {
     header: TakeHeader,
     mouse: Option<(MouseMapper, MouseSender)>,
     latest: TickRecord,
-    stats: LoopStats,
+    stats: LoopSummary,
     sets: Vec<SampleSet>,
     fit: Option<(usize, FitJob)>,
     review: Option<Review>,
@@ -446,7 +446,7 @@ impl LiveSession {
             header,
             mouse,
             latest,
-            stats: LoopStats::default(),
+            stats: LoopSummary::default(),
             sets,
             fit: None,
             review: None,
@@ -520,9 +520,9 @@ impl LiveSession {
             }
         }
         let (period, jitter, tick) = (
-            self.stats.period_wall.summary(),
-            self.stats.jitter_wall.summary(),
-            self.stats.update_cpu.summary(),
+            self.stats.period_wall,
+            self.stats.jitter_wall,
+            self.stats.update_cpu,
         );
         self.model.status = LoopStatus {
             rate_hz: if period.count > 0 && period.mean_us > 0.0 {
@@ -630,7 +630,7 @@ impl LiveSession {
         &self.latest
     }
 
-    pub fn stats(&self) -> &LoopStats {
+    pub fn stats(&self) -> &LoopSummary {
         &self.stats
     }
 

@@ -1,5 +1,6 @@
 //! `graspxr bench --loop`: the real real-time thread, with the scripted operator in the lift
-//! scene, at a given rate: achieved rate, period jitter, overruns, tick time.
+//! scene, at a given rate: achieved rate, period jitter, overruns, tick time, and the heap
+//! operations on the real-time thread (none).
 
 use super::demo::{DemoError, DemoOptions};
 use crate::rt::runner::{self, Priority, RtConfig};
@@ -27,6 +28,10 @@ pub struct LoopBench {
     pub tick_cpu: Summary,
     /// The tick's own work, wall clock.
     pub tick_wall: Summary,
+    /// Heap allocations and frees made on the real-time thread during the run (must be 0);
+    /// `null` when not counted (the counting allocator is not installed).
+    pub rt_allocations: Option<u64>,
+    pub rt_frees: Option<u64>,
 }
 
 pub fn run(opts: &DemoOptions, seconds: f64) -> Result<LoopBench, DemoError> {
@@ -67,5 +72,7 @@ pub fn run(opts: &DemoOptions, seconds: f64) -> Result<LoopBench, DemoError> {
         jitter_wall: s.jitter_wall.summary(),
         tick_cpu: s.update_cpu.summary(),
         tick_wall: s.update_wall.summary(),
+        rt_allocations: done.heap.map(|h| h.allocations),
+        rt_frees: done.heap.map(|h| h.frees),
     })
 }

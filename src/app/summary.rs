@@ -58,6 +58,19 @@ pub struct HoldSummary {
     pub object: String,
 }
 
+/// How the real-time thread ran the task (`demo --realtime` only).
+#[derive(Clone, Debug, Serialize)]
+pub struct RealtimeSummary {
+    /// Heap allocations and frees made on the real-time thread over the whole task (reach
+    /// to release); must be 0. `null`: not counted (the counting allocator is not installed).
+    pub allocations: Option<u64>,
+    pub frees: Option<u64>,
+    pub ticks: u64,
+    pub overruns: u64,
+    pub stalls: u64,
+    pub dropped_records: u64,
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct Summary {
     pub scene: String,
@@ -81,6 +94,8 @@ pub struct Summary {
     pub peak_contact_force_n: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub surface_contact: Option<SurfaceContact>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rt: Option<RealtimeSummary>,
     pub outputs: BTreeMap<String, String>,
 }
 
@@ -177,6 +192,7 @@ pub fn summarize(records: &[TickRecord], ctx: &SummaryContext) -> Summary {
         nonfinite_events: ctx.nonfinite_events,
         peak_contact_force_n: None,
         surface_contact: ctx.surface.map(|k| surface_contact(records, ctx, k)),
+        rt: None,
         outputs: BTreeMap::new(),
     }
 }

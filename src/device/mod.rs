@@ -19,16 +19,9 @@ pub mod xr;
 use crate::grasp::grasper::FingertipInput;
 use glam::DVec3;
 
-/// Why a device could not be read or written. One line, naming the device and the fix.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum DeviceFault {
-    #[error("{device}: disconnected ({why}); reconnect it and restart the loop")]
-    Disconnected { device: String, why: String },
-    #[error("{device}: reported a non-finite position; check the device's calibration")]
-    NonFinite { device: String },
-    #[error("{device}: {why}")]
-    Other { device: String, why: String },
-}
+/// Fault kinds are `Copy` and live in the leaf [`crate::types::fault`]: the real-time thread
+/// makes them without allocating.
+pub use crate::types::fault::{DeviceFault, DeviceFaultError};
 
 /// A two-fingertip haptic interface (eq 1's u, eq 12's f_u).
 pub trait HapticDevice: Send {
@@ -71,8 +64,6 @@ pub fn checked_read(device: &mut dyn HapticDevice, dt: f64) -> Result<FingertipI
     if u.thumb.is_finite() && u.index.is_finite() && dir_ok {
         Ok(u)
     } else {
-        Err(DeviceFault::NonFinite {
-            device: device.name().to_string(),
-        })
+        Err(DeviceFault::NonFinite)
     }
 }

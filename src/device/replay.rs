@@ -36,12 +36,12 @@ impl HapticDevice for ReplayDevice {
     }
 
     /// One recorded input per call (the take's own tick rate); the last input repeats after
-    /// the end, with [`HapticDevice::finished`] true.
+    /// the end, with [`HapticDevice::finished`] true. An empty take faults every tick with a
+    /// `Copy` fault (no name copied, nothing allocated on the real-time thread).
     fn read(&mut self, _dt: f64) -> Result<FingertipInput, DeviceFault> {
         let Some(last) = self.inputs.len().checked_sub(1) else {
             return Err(DeviceFault::Other {
-                device: self.name.clone(),
-                why: "the take has no frames to replay; record a take first".into(),
+                why: "the take has no frames to replay; record a take first",
             });
         };
         let u = self.inputs[self.next.min(last)];

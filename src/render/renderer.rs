@@ -610,12 +610,12 @@ impl Renderer {
         }
         self.prepare(frame, views)?;
         self.ensure_main(&t)?;
-        let cpu0 = crate::bench::thread_cpu_seconds();
+        let cpu0 = crate::clock::thread_cpu_seconds();
         let cmd = self.frame.begin()?;
         self.record(cmd, frame, &t)?;
         target.record_readback(&self.ctx, cmd);
         self.frame.end()?;
-        let record_cpu = Duration::from_secs_f64(crate::bench::thread_cpu_seconds() - cpu0);
+        let record_cpu = Duration::from_secs_f64(crate::clock::thread_cpu_seconds() - cpu0);
         let wall0 = Instant::now();
         self.frame.submit_recorded(&self.ctx)?;
         self.frame.wait()?;
@@ -634,12 +634,12 @@ impl Renderer {
     ) -> Result<Duration, RenderError> {
         self.ensure_main(target)?;
         self.frame.wait()?;
-        let cpu0 = crate::bench::thread_cpu_seconds();
+        let cpu0 = crate::clock::thread_cpu_seconds();
         let cmd = self.frame.begin()?;
         self.record(cmd, frame, target)?;
         self.frame.end()?;
         Ok(Duration::from_secs_f64(
-            crate::bench::thread_cpu_seconds() - cpu0,
+            crate::clock::thread_cpu_seconds() - cpu0,
         ))
     }
 

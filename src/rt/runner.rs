@@ -4,13 +4,17 @@
 //! The real-time thread exchanges data only through lock-free structures made before it
 //! starts: the latest [`TickRecord`] through a triple buffer (display/IK consumers read the
 //! newest state without ever blocking the writer), every record through an SPSC ring to the
-//! recorder, commands through an SPSC ring the other way, and its statistics through a
-//! second triple buffer. It never allocates, locks, logs or does I/O in the loop; the one
-//! line about its scheduling priority is decided before the loop starts.
+//! recorder, commands through an SPSC ring the other way, and a small summary of its
+//! statistics through a second triple buffer. It never allocates, frees, locks, logs or does
+//! I/O in the loop, and proves it: the loop counts its own heap operations
+//! ([`super::alloc_count`]) and reports them in [`LoopSummary::heap`] and
+//! [`RtFinished::heap`]. The one line about its scheduling priority is decided before the
+//! loop starts.
 
-use super::stats::LoopStats;
+use super::alloc_count::{self, AllocCounts};
+use super::stats::{LoopStats, LoopSummary};
 use super::tick::{Physics, Tick};
-use crate::bench::thread_cpu_seconds;
+use crate::clock::thread_cpu_seconds;
 use crate::grasp::HandShape;
 use crate::grasp::adapt::Gpr;
 use crate::record::TickRecord;
@@ -48,7 +52,9 @@ pub enum Command {
     /// Install (or with `None` remove) an object's GPR model, built and fitted off-thread
     /// (DESIGN §1: models arrive prebuilt). The model is moved through the ring, so the
     /// real-time thread neither allocates nor frees: the model it replaces goes back on
-    /// [`RtHandle::retired`] to be dropped by the caller.
+    /// [`RtHandle::retired`] to be dropped by the caller. While that ring is full the swap
+    /// waits (the command and every one after it stay queued, see [`apply_command`]), so an
+    /// undrained ring pushes back on the sender instead of leaking models.
     SetModel {
         object: usize,
         model: Option<Gpr>,
@@ -96,17 +102,32 @@ pub struct RtHandle<P: Physics + 'static> {
     pub commands: rtrb::Producer<Command>,
     /// Models replaced by [`Command::SetModel`], to be dropped here (off the real-time thread).
     pub retired: rtrb::Consumer<Gpr>,
-    pub stats: triple_buffer::Output<LoopStats>,
+    /// The loop's figures, republished every 256 ticks and when it stops.
+    pub stats: triple_buffer::Output<LoopSummary>,
     pub priority: Priority,
-    join: JoinHandle<(Tick<P>, LoopStats, u64)>,
+    join: JoinHandle<LoopEnd<P>>,
 }
 
-/// The finished loop: its tick (device, world, pipeline), final statistics, records dropped
-/// because the recorder ring was full.
+/// What the real-time thread hands back when its loop ends.
+struct LoopEnd<P: Physics> {
+    tick: Tick<P>,
+    stats: LoopStats,
+    dropped: u64,
+    heap: Option<AllocCounts>,
+    /// A model swap still waiting for room in the retire ring: dropped by `join`, off the
+    /// real-time thread.
+    waiting: Option<Command>,
+}
+
+/// The finished loop: its tick (device, world, pipeline), final statistics (histograms
+/// whole), records dropped because the recorder ring was full, and the heap operations made
+/// on the real-time thread from the loop's start to its end (`None`: not counted, the
+/// counting allocator is not installed).
 pub struct RtFinished<P: Physics> {
     pub tick: Tick<P>,
     pub stats: LoopStats,
     pub dropped_records: u64,
+    pub heap: Option<AllocCounts>,
 }
 
 impl<P: Physics + 'static> RtHandle<P> {
@@ -117,11 +138,15 @@ impl<P: Physics + 'static> RtHandle<P> {
     /// Waits for the loop to end (after `Command::Stop`, its time limit or the device's end).
     pub fn join(self) -> Result<RtFinished<P>, RtError> {
         match self.join.join() {
-            Ok((tick, stats, dropped_records)) => Ok(RtFinished {
-                tick,
-                stats,
-                dropped_records,
-            }),
+            Ok(end) => {
+                drop(end.waiting);
+                Ok(RtFinished {
+                    tick: end.tick,
+                    stats: end.stats,
+                    dropped_records: end.dropped,
+                    heap: end.heap,
+                })
+            }
             Err(_) => Err(RtError::Panicked),
         }
     }
@@ -146,7 +171,7 @@ pub fn spawn<P: Physics + 'static>(
         return Err(RtError::Rate(config.rate_hz));
     }
     let (snap_in, snapshot) = triple_buffer::TripleBuffer::new(tick.record()).split();
-    let (stats_in, stats) = triple_buffer::TripleBuffer::new(&LoopStats::default()).split();
+    let (stats_in, stats) = triple_buffer::TripleBuffer::new(&LoopSummary::default()).split();
     let (rec_tx, records) = rtrb::RingBuffer::new(config.record_capacity.max(16));
     let (commands, cmd_rx) = rtrb::RingBuffer::new(64);
     let (retire_tx, retired) = rtrb::RingBuffer::new(64);
@@ -156,15 +181,29 @@ pub fn spawn<P: Physics + 'static>(
         .spawn(move || {
             let priority = raise_priority(config.realtime_priority);
             let _ = prio_tx.send(priority);
-            let channels = LoopChannels {
+            drop(prio_tx);
+            let mut channels = LoopChannels {
                 snap_in,
                 stats_in,
                 rec_tx,
                 cmd_rx,
                 retire_tx,
             };
-            let (stats, dropped) = rt_loop(&mut tick, config, channels);
-            (tick, stats, dropped)
+            // Counted from here to the loop's end: set-up above (the priority's message, the
+            // start-up channel) may allocate, the loop may not. The channel ends are dropped
+            // after counting stops; the handle still holds the other ends, so those drops
+            // free nothing here.
+            alloc_count::set_counting(true);
+            let heap0 = alloc_count::thread_counts();
+            let (stats, dropped, waiting, heap) = rt_loop(&mut tick, config, &mut channels, heap0);
+            alloc_count::set_counting(false);
+            LoopEnd {
+                tick,
+                stats,
+                dropped,
+                heap,
+                waiting,
+            }
         })
         .map_err(|e| RtError::Spawn(e.to_string()))?;
     let priority = prio_rx
@@ -202,15 +241,20 @@ fn raise_priority(realtime: bool) -> Priority {
 }
 
 /// Applies one command as the real-time thread does, without allocating or freeing (offline
-/// runners use it too, so commands mean the same in simulated time); `true` = stop.
+/// runners use it too, so commands mean the same in simulated time): `Ok(true)` = stop.
+///
+/// A model swap needs a free slot in `retire_tx` for the model it replaces (the real-time
+/// thread must not free it); with the ring full the command is not applied and comes back
+/// as `Err`, model inside, to be tried again once the ring has been drained. Memory stays
+/// bounded and nothing leaks: the loop holds at most that one command back, and the senders
+/// see the command ring fill behind it.
 pub fn apply_command<P: Physics>(
     tick: &mut Tick<P>,
     cmd: Command,
     retire_tx: &mut rtrb::Producer<Gpr>,
-    stats: &mut LoopStats,
-) -> bool {
+) -> Result<bool, Command> {
     match cmd {
-        Command::Stop => return true,
+        Command::Stop => return Ok(true),
         Command::SetHaptics(on) => tick.config.haptics = on,
         Command::SetAdaptation(on) => tick.pipeline.set_adaptation(on),
         Command::SetShape(shape) => {
@@ -218,41 +262,59 @@ pub fn apply_command<P: Physics>(
         }
         Command::Reset => tick.pipeline.reset(),
         Command::SetModel { object, model } => {
-            if let Some(old) = tick.pipeline.set_model(object, model)
-                && let Err(rtrb::PushError::Full(old)) = retire_tx.push(old)
-            {
-                // Nobody is draining `retired`: leak rather than free on this thread (at
-                // most one model per unanswered command).
-                std::mem::forget(old);
-                stats.leaked_models += 1;
+            // Reserve the old model's slot before the swap, so it always has somewhere to go.
+            let Ok(slot) = retire_tx.write_chunk_uninit(1) else {
+                return Err(Command::SetModel { object, model });
+            };
+            if let Some(old) = tick.pipeline.set_model(object, model) {
+                slot.fill_from_iter(std::iter::once(old));
             }
         }
     }
-    false
+    Ok(false)
+}
+
+/// Whether a `Stop` is queued in `cmd_rx` (behind a model swap that waits for room).
+fn stop_queued(cmd_rx: &mut rtrb::Consumer<Command>) -> bool {
+    let n = cmd_rx.slots();
+    cmd_rx.read_chunk(n).is_ok_and(|chunk| {
+        let (a, b) = chunk.as_slices();
+        a.iter().chain(b).any(|c| matches!(c, Command::Stop))
+    })
 }
 
 /// The real-time thread's ends of its channels, all created before it starts.
 struct LoopChannels {
     snap_in: triple_buffer::Input<TickRecord>,
-    stats_in: triple_buffer::Input<LoopStats>,
+    stats_in: triple_buffer::Input<LoopSummary>,
     rec_tx: rtrb::Producer<TickRecord>,
     cmd_rx: rtrb::Consumer<Command>,
     retire_tx: rtrb::Producer<Gpr>,
 }
 
-/// The loop; returns its statistics and the number of records the full ring dropped.
+/// What the loop returns: statistics, records the full ring dropped, a model swap still
+/// waiting for room, the heap operations counted on this thread since `heap0`.
+type LoopResult = (LoopStats, u64, Option<Command>, Option<AllocCounts>);
+
+/// The loop. Everything it touches was made before it started; see the module docs.
 fn rt_loop<P: Physics>(
     tick: &mut Tick<P>,
     config: RtConfig,
-    channels: LoopChannels,
-) -> (LoopStats, u64) {
+    channels: &mut LoopChannels,
+    heap0: Option<AllocCounts>,
+) -> LoopResult {
     let LoopChannels {
-        mut snap_in,
-        mut stats_in,
-        mut rec_tx,
-        mut cmd_rx,
-        mut retire_tx,
+        snap_in,
+        stats_in,
+        rec_tx,
+        cmd_rx,
+        retire_tx,
     } = channels;
+    let heap = || {
+        alloc_count::thread_counts()
+            .zip(heap0)
+            .map(|(a, b)| a.since(b))
+    };
     let period = 1.0 / config.rate_hz;
     let period_d = Duration::from_secs_f64(period);
     let watchdog = tick.config.limits.watchdog_s;
@@ -265,12 +327,36 @@ fn rt_loop<P: Physics>(
     let mut dropped = 0u64;
     let mut next = start;
     let mut last_start: Option<Instant> = None;
+    // A model swap waiting for room in the retire ring; commands behind it stay queued.
+    let mut waiting: Option<Command> = None;
     loop {
-        while let Ok(cmd) = cmd_rx.pop() {
-            if apply_command(tick, cmd, &mut retire_tx, &mut stats) {
-                tick.stall();
-                stats_in.write(stats);
-                return (stats, dropped);
+        loop {
+            let cmd = match waiting.take() {
+                Some(cmd) => cmd,
+                None => match cmd_rx.pop() {
+                    Ok(cmd) => cmd,
+                    Err(_) => break,
+                },
+            };
+            match apply_command(tick, cmd, retire_tx) {
+                Ok(false) => {}
+                Ok(true) => {
+                    tick.stall();
+                    let h = heap();
+                    stats_in.write(stats.summary(h));
+                    return (stats, dropped, waiting, h);
+                }
+                Err(cmd) => {
+                    waiting = Some(cmd);
+                    stats.model_waits += 1;
+                    if stop_queued(cmd_rx) {
+                        tick.stall();
+                        let h = heap();
+                        stats_in.write(stats.summary(h));
+                        return (stats, dropped, waiting, h);
+                    }
+                    break;
+                }
             }
         }
         let now = Instant::now();
@@ -295,13 +381,14 @@ fn rt_loop<P: Physics>(
             dropped += 1;
         }
         if stats.ticks % 256 == 0 {
-            stats_in.write(stats);
+            stats_in.write(stats.summary(heap()));
         }
         let finished = config.stop_when_device_finishes && tick.device().finished();
         if finished || deadline_end.is_some_and(|d| Instant::now() >= d) {
             tick.stall();
-            stats_in.write(stats);
-            return (stats, dropped);
+            let h = heap();
+            stats_in.write(stats.summary(h));
+            return (stats, dropped, waiting, h);
         }
         next += period_d;
         let now = Instant::now();

@@ -164,7 +164,7 @@ impl<P: Physics> Tick<P> {
             }
             Err(fault) => {
                 self.counters.device_faults += 1;
-                if matches!(fault, crate::device::DeviceFault::NonFinite { .. }) {
+                if matches!(fault, crate::device::DeviceFault::NonFinite) {
                     self.counters.nonfinite_events += 1;
                 }
                 self.device.zero_forces();

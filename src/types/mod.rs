@@ -1,0 +1,3 @@
+//! Types every layer shares (leaf module: it imports nothing from the crate above it).
+
+pub mod fault;
