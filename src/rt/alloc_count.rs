@@ -64,6 +64,7 @@ thread_local! {
 }
 
 static INSTALLED: AtomicBool = AtomicBool::new(false);
+static TRACE: AtomicBool = AtomicBool::new(false);
 
 #[inline(always)]
 fn note(allocations: u64, frees: u64) {
@@ -76,6 +77,14 @@ fn note(allocations: u64, frees: u64) {
         if s.counting.get() {
             s.allocations.set(s.allocations.get() + allocations);
             s.frees.set(s.frees.get() + frees);
+            if TRACE.load(Ordering::Relaxed) {
+                // Not counted, and not traced again: the trace itself allocates.
+                s.counting.set(false);
+                let bt = std::backtrace::Backtrace::force_capture();
+                eprintln!("rt heap: +{allocations} alloc, +{frees} free\n{bt}");
+                drop(bt);
+                s.counting.set(true);
+            }
         }
     });
 }
@@ -118,6 +127,13 @@ unsafe impl GlobalAlloc for RtAllocCounter {
 /// any Rust program has made one before it can ask).
 pub fn installed() -> bool {
     INSTALLED.load(Ordering::Relaxed)
+}
+
+/// Diagnostic: print a backtrace to stderr for every heap operation counted from now on, to
+/// find what allocated on a counted thread. It breaks the real-time rule while on (it
+/// allocates and does I/O), so only tests and investigations turn it on.
+pub fn trace_to_stderr(on: bool) {
+    TRACE.store(on, Ordering::Relaxed);
 }
 
 /// Starts (or stops) counting the calling thread's heap operations. The real-time thread

@@ -248,6 +248,8 @@ fn raise_priority(realtime: bool) -> Priority {
 /// as `Err`, model inside, to be tried again once the ring has been drained. Memory stays
 /// bounded and nothing leaks: the loop holds at most that one command back, and the senders
 /// see the command ring fill behind it.
+// The refused command comes back inline, like it travels: boxing it would allocate here.
+#[allow(clippy::result_large_err)]
 pub fn apply_command<P: Physics>(
     tick: &mut Tick<P>,
     cmd: Command,
