@@ -12,6 +12,7 @@
 pub mod app;
 pub mod audio;
 pub mod bench;
+pub mod clock;
 pub mod colocate;
 pub mod device;
 pub mod geom;

@@ -102,7 +102,9 @@ const ALLOWED: &[(&str, &[&str], &str)] = &[
     ),
     (
         "study",
-        &["math", "types", "geom", "grasp", "sim", "hand", "device", "rt", "take"],
+        &[
+            "math", "types", "geom", "grasp", "sim", "hand", "device", "rt", "take",
+        ],
         "tasks as protocols: plans the operator's script (device, rt's safety limits), scores takes",
     ),
     (

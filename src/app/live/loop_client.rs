@@ -8,7 +8,7 @@
 use crate::grasp::adapt::Gpr;
 use crate::record::TickRecord;
 use crate::rt::runner::{Command, RtError, RtHandle};
-use crate::rt::stats::LoopStats;
+use crate::rt::stats::LoopSummary;
 use crate::sim::World;
 use crate::ui::LoopStatus;
 
@@ -29,7 +29,7 @@ pub struct LoopEnds {
     pub snapshot: triple_buffer::Output<TickRecord>,
     pub commands: rtrb::Producer<Command>,
     pub retired: rtrb::Consumer<Gpr>,
-    pub stats: triple_buffer::Output<LoopStats>,
+    pub stats: triple_buffer::Output<LoopSummary>,
 }
 
 pub struct LoopClient {
@@ -37,7 +37,7 @@ pub struct LoopClient {
     /// The loop thread to stop and join (`None` when built from bare ends, or stopped).
     thread: Option<RtHandle<World>>,
     latest: TickRecord,
-    stats: LoopStats,
+    stats: LoopSummary,
     stopped: bool,
 }
 
@@ -55,7 +55,7 @@ impl LoopClient {
             retired: std::mem::replace(&mut handle.retired, rtrb::RingBuffer::new(1).1),
             stats: std::mem::replace(
                 &mut handle.stats,
-                triple_buffer::TripleBuffer::new(&LoopStats::default())
+                triple_buffer::TripleBuffer::new(&LoopSummary::default())
                     .split()
                     .1,
             ),
@@ -72,7 +72,7 @@ impl LoopClient {
             ends,
             thread: None,
             latest: initial,
-            stats: LoopStats::default(),
+            stats: LoopSummary::default(),
             stopped: false,
         }
     }
@@ -109,7 +109,7 @@ impl LoopClient {
         &self.latest
     }
 
-    pub fn stats(&self) -> &LoopStats {
+    pub fn stats(&self) -> &LoopSummary {
         &self.stats
     }
 
@@ -117,9 +117,9 @@ impl LoopClient {
     /// from the snapshot.
     pub fn status(&self, device: &'static str) -> LoopStatus {
         let (period, jitter, tick) = (
-            self.stats.period_wall.summary(),
-            self.stats.jitter_wall.summary(),
-            self.stats.update_cpu.summary(),
+            self.stats.period_wall,
+            self.stats.jitter_wall,
+            self.stats.update_cpu,
         );
         LoopStatus {
             rate_hz: if period.count > 0 && period.mean_us > 0.0 {
@@ -168,7 +168,7 @@ mod tests {
         let (mut snap_in, snapshot) = triple_buffer::TripleBuffer::new(&record(0)).split();
         let (commands, mut cmd_rx) = rtrb::RingBuffer::new(2);
         let (mut retire_tx, retired) = rtrb::RingBuffer::new(4);
-        let (_stats_in, stats) = triple_buffer::TripleBuffer::new(&LoopStats::default()).split();
+        let (_stats_in, stats) = triple_buffer::TripleBuffer::new(&LoopSummary::default()).split();
         let mut client = LoopClient::from_ends(
             LoopEnds {
                 snapshot,

@@ -52,11 +52,11 @@ use crate::record::TickRecord;
 use crate::render::frame::HandPosers;
 use crate::render::{FrameDesc, Layers, SceneBinding};
 use crate::rt::runner::{self, Command, RtConfig};
-use crate::rt::stats::LoopStats;
+use crate::rt::stats::LoopSummary;
 use crate::rt::tick::Tick;
 use crate::sim::{Scene, SceneAssets, World};
-use std::sync::Arc;
 use crate::ui::{UiAction, UiModel};
+use std::sync::Arc;
 
 /// Where the live fingertips come from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -437,7 +437,7 @@ impl LiveSession {
         self.rt.latest()
     }
 
-    pub fn stats(&self) -> &LoopStats {
+    pub fn stats(&self) -> &LoopSummary {
         self.rt.stats()
     }
 
