@@ -13,8 +13,6 @@ use crate::grasp::adapt::{Gpr, Hyper, SampleSet};
 use crate::grasp::pipeline::{Pipeline, PipelineConfig};
 use crate::grasp::proxy::SurfaceFriction;
 use crate::grasp::shape::Morphology;
-use crate::hand::ik::{IkSolver, WristMode};
-use crate::hand::rig::{HandPose, HandRig};
 use crate::record::TickRecord;
 use crate::rt::runner::{self, RtConfig};
 use crate::rt::tick::{Tick, TickConfig};
@@ -389,149 +387,10 @@ fn trial_seconds(trial: &Trial) -> f64 {
     op.max_duration() + 0.5
 }
 
-/// The time span of each trial's "hold" step, paired with that trial's target object.
-pub fn hold_windows(records: &[TickRecord], plan: &Plan) -> Vec<(usize, (f64, f64))> {
-    let holds = plan
-        .script
-        .steps
-        .iter()
-        .enumerate()
-        .filter(|(_, (l, _))| l.starts_with("hold"))
-        .map(|(i, _)| i as u16);
-    holds
-        .zip(
-            plan.targets
-                .iter()
-                .copied()
-                .chain(std::iter::repeat(usize::MAX)),
-        )
-        .filter_map(|(step, object)| {
-            let mut span: Option<(f64, f64)> = None;
-            for r in records.iter().filter(|r| r.phase == step) {
-                span = Some(span.map_or((r.time_s, r.time_s), |(a, _)| (a, r.time_s)));
-            }
-            span.filter(|_| object != usize::MAX).map(|w| (object, w))
-        })
-        .collect()
-}
-
-/// The take's contact audio (clicks and friction, see [`crate::audio`]) rendered offline,
-/// with a quarter second after the last record for the sounds to ring out.
-pub fn render_contact_audio(
-    take: &Take,
-    sample_rate: u32,
-) -> Result<crate::audio::OfflineRender, crate::audio::AudioError> {
-    let params = crate::audio::AudioParams::default();
-    crate::audio::render_records(&take.frames, &take_masses(take), sample_rate, 0.25, params)
-}
-
-/// Object masses of a take for contact audio; fixed scenery as 0 (infinitely heavy).
-pub fn take_masses(take: &Take) -> Vec<f64> {
-    take.header
-        .objects
-        .iter()
-        .map(|o| if o.fixed { 0.0 } else { o.mass_kg })
-        .collect()
-}
-
-/// IK per exported frame (60 fps) and the glTF export of hand and objects.
-pub fn export_animation(
-    take: &Take,
-    hand: Morphology,
-    world: &World,
-    path: &Path,
-) -> Result<(), DemoError> {
-    export_animation_with_rig(
-        take,
-        &HandRig::procedural(hand),
-        WristMode::Fixed,
-        world,
-        path,
-    )
-}
-
-/// [`export_animation`] with any rig, e.g. an imported glTF skin ([`HandRig::from_gltf`]),
-/// whose proportions may need the free wrist (`hand::wrist_fit` docs).
-pub fn export_animation_with_rig(
-    take: &Take,
-    rig: &HandRig,
-    wrist: WristMode,
-    world: &World,
-    path: &Path,
-) -> Result<(), DemoError> {
-    let rig = rig.clone();
-    let frames = hand_frames_with(take, &rig, 60.0, wrist);
-    let tracks: Vec<crate::take::export_gltf::ObjectTrack> = world
-        .objects()
-        .iter()
-        .enumerate()
-        .map(|(i, o)| {
-            let poses = sample(take, 60.0)
-                .map(|r| (r.time_s, r.objects[i]))
-                .collect();
-            (o.name.clone(), o.bvh.mesh(), poses)
-        })
-        .collect();
-    crate::take::export_gltf::export_glb(path, &rig, &frames, &tracks)?;
-    Ok(())
-}
-
-/// Records at `fps` (nearest previous tick).
-fn sample(take: &Take, fps: f64) -> impl Iterator<Item = &TickRecord> {
-    let mut next = 0.0;
-    take.frames.iter().filter(move |r| {
-        if r.time_s + 1e-9 >= next {
-            next += 1.0 / fps;
-            true
-        } else {
-            false
-        }
-    })
-}
-
-/// The hand pose q (§4.5) for each exported frame, from the compliant fingertips.
-pub fn hand_frames(take: &Take, rig: &HandRig, fps: f64) -> Vec<(f64, HandPose)> {
-    hand_frames_with(take, rig, fps, WristMode::Fixed)
-}
-
-/// [`hand_frames`] with a chosen wrist mode.
-pub fn hand_frames_with(
-    take: &Take,
-    rig: &HandRig,
-    fps: f64,
-    wrist: WristMode,
-) -> Vec<(f64, HandPose)> {
-    let mut ik = IkSolver::new(rig);
-    sample(take, fps)
-        .map(|r| {
-            let out = &r.output;
-            let tips = &out.compliant[..out.n];
-            let mut result = ik.solve(rig, &out.grasper.pose, tips, wrist);
-            // The free wrist converges over a few warm solves; export can afford them.
-            for _ in 0..8 {
-                if wrist == WristMode::Fixed
-                    || result.tip_error_m[..out.n].iter().all(|&e| e <= 5e-4)
-                {
-                    break;
-                }
-                result = ik.solve(rig, &out.grasper.pose, tips, wrist);
-            }
-            // Still short by more than a millimetre: the warm start may have drifted into a
-            // configuration that cannot reach (wrist and fingers both at odds); a cold solve
-            // from the rest pose may find the reachable one. Keep whichever lands closer.
-            let worst = |e: &[f64]| e.iter().cloned().fold(0.0, f64::max);
-            if worst(&result.tip_error_m[..out.n]) > 1e-3 {
-                let mut cold = IkSolver::new(rig);
-                let mut alt = cold.solve(rig, &out.grasper.pose, tips, wrist);
-                for _ in 0..16 {
-                    alt = cold.solve(rig, &out.grasper.pose, tips, wrist);
-                }
-                if worst(&alt.tip_error_m[..out.n]) < worst(&result.tip_error_m[..out.n]) {
-                    ik = cold;
-                    result = alt;
-                }
-            }
-            (r.time_s, result.pose)
-        })
-        .collect()
-}
+// Moved out of the demo so the study tool, `graspxr export` and `graspxr audio` share
+// them without the demo: the old paths stay.
+pub use super::export::{render_contact_audio, take_masses};
+pub use crate::study::plan::hold_windows;
+pub use crate::take::animation::{
+    export_animation, export_animation_with_rig, hand_frames, hand_frames_with,
+};

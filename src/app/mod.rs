@@ -4,6 +4,7 @@
 pub mod calibrate;
 pub mod demo;
 pub mod desktop;
+pub mod export;
 pub mod headset;
 pub mod live;
 pub mod loop_bench;

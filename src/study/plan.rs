@@ -7,6 +7,7 @@ use crate::device::sim::{Script, Step};
 use crate::grasp::HandShape;
 use crate::rt::safety::SafetyLimits;
 use crate::sim::{Scene, TaskKind, World};
+use crate::types::TickRecord;
 use glam::DVec3;
 
 /// A planned trial: the script, where the operator starts, and the labels whose time span
@@ -342,4 +343,30 @@ fn width_along(world: &World, k: usize, at: DVec3, axis: DVec3) -> f64 {
             (hi - lo).length()
         }
     }
+}
+
+/// The time span of each trial's "hold" step, paired with that trial's target object.
+pub fn hold_windows(records: &[TickRecord], plan: &Plan) -> Vec<(usize, (f64, f64))> {
+    let holds = plan
+        .script
+        .steps
+        .iter()
+        .enumerate()
+        .filter(|(_, (l, _))| l.starts_with("hold"))
+        .map(|(i, _)| i as u16);
+    holds
+        .zip(
+            plan.targets
+                .iter()
+                .copied()
+                .chain(std::iter::repeat(usize::MAX)),
+        )
+        .filter_map(|(step, object)| {
+            let mut span: Option<(f64, f64)> = None;
+            for r in records.iter().filter(|r| r.phase == step) {
+                span = Some(span.map_or((r.time_s, r.time_s), |(a, _)| (a, r.time_s)));
+            }
+            span.filter(|_| object != usize::MAX).map(|w| (object, w))
+        })
+        .collect()
 }

@@ -11,6 +11,7 @@
 //!
 //! Retargeting (§6.1) is being written separately and will live beside these modules.
 
+pub mod animation;
 mod codec;
 pub mod export_csv;
 pub mod export_gltf;
