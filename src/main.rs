@@ -2,6 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
+use graspxr::app::device_choice::{DeviceArg, DisplayArg};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -82,14 +83,14 @@ struct RunArgs {
     /// `xr-hands` (tracked thumb and index tips) or `xr-controllers` (right controller, the
     /// trigger closes the pinch). Default: xr-hands in the headset (xr-controllers without
     /// hand tracking), mouse on the desktop.
-    #[arg(long)]
-    device: Option<String>,
+    #[arg(long, value_parser = OneOf::<DeviceArg>::new())]
+    device: Option<DeviceArg>,
     /// Real-time loop rate, Hz.
     #[arg(long, default_value_t = 1500.0)]
     rate: f64,
     /// `mono`, `sbs` (side-by-side stereo) or `anaglyph`.
-    #[arg(long, default_value = "mono")]
-    display: String,
+    #[arg(long, default_value = "mono", value_parser = OneOf::<DisplayArg>::new())]
+    display: DisplayArg,
     #[arg(long)]
     fullscreen: bool,
     /// Window size, WxH.
@@ -300,156 +301,94 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn run_live(args: RunArgs) -> Result<()> {
-    use graspxr::app::desktop::window::{DesktopOptions, run};
-    use graspxr::app::headset::{self, HeadsetDevice, HeadsetOptions};
-    use graspxr::app::live::{LiveDevice, LiveOptions};
-    let device = args.device.as_deref();
-    let wants_xr_device = matches!(device, Some("xr-hands" | "xr-controllers"));
-    // Which display, and why, in one line.
-    let system = if args.desktop {
-        if wants_xr_device {
-            anyhow::bail!(
-                "--device {} needs the headset; drop --desktop",
-                device.unwrap_or("")
-            );
-        }
-        eprintln!("graspxr run: desktop window (--desktop)");
-        None
-    } else {
-        match headset::probe(&[]) {
-            Ok(system) => {
-                eprintln!(
-                    "graspxr run: headset ({} on {})",
-                    system.system_name, system.runtime_name
-                );
-                Some(system)
-            }
-            Err(e) if args.headset || wants_xr_device => {
-                return Err(anyhow::anyhow!("no headset: {e}"));
-            }
-            Err(e) => {
-                eprintln!("graspxr run: desktop window, because {e}");
-                None
-            }
-        }
-    };
+    use graspxr::app::device_choice::Request;
     let hand = args
         .hand
         .as_deref()
         .map(|h| h.parse().map_err(|e| anyhow::anyhow!("--hand {h}: {e}")))
         .transpose()?;
-    let live_device = match device {
-        None | Some("mouse") if system.is_none() => LiveDevice::Mouse,
-        Some("mouse") => anyhow::bail!("--device mouse is for the desktop window; add --desktop"),
-        None | Some("scripted" | "xr-hands" | "xr-controllers") => LiveDevice::Scripted,
-        Some(other) => {
-            anyhow::bail!("--device {other}: use mouse, scripted, xr-hands or xr-controllers")
-        }
-    };
-    // A haptic arm (the scripted operator stands in for one) is placed by the colocation
-    // calibration: the one named, else the saved one.
-    let calibration = match (&args.calibration, args.no_calibration, live_device) {
-        (Some(path), _, _) => Some(path.clone()),
-        (None, false, LiveDevice::Scripted) if !wants_xr_device => {
-            graspxr::app::calibrate::default_path()
-                .filter(|p| p.is_file())
-                .inspect(|p| {
-                    eprintln!(
-                        "graspxr run: applying the calibration {} (--no-calibration to skip)",
-                        p.display()
-                    )
-                })
-        }
-        _ => None,
-    };
-    let live = LiveOptions {
+    let opts = graspxr::app::run::RunOptions {
+        request: Request {
+            desktop: args.desktop,
+            headset: args.headset,
+            device: args.device,
+            display: args.display,
+            calibration: args.calibration,
+            no_calibration: args.no_calibration,
+        },
         scene: args
             .scene
             .unwrap_or_else(|| shipped_scene("lift-block.toml")),
         hand,
-        device: live_device,
         rate_hz: args.rate,
         takes_dir: args.takes,
-        realtime_priority: true,
-        calibration,
-        // Colocated in the headset (the drawn hand on the fingers), magnified on a desk.
-        workspace_scale: system.is_some().then_some(1.0),
-    };
-    if let Some(system) = system {
-        let hmd_device = match device {
-            Some("scripted") => HeadsetDevice::Arm,
-            Some("xr-controllers") => HeadsetDevice::Controllers,
-            Some("xr-hands") => HeadsetDevice::Hands,
-            _ if system.hand_tracking => HeadsetDevice::Hands,
-            _ => HeadsetDevice::Controllers,
-        };
-        let eye_size = args.eye_size.as_deref().map(parse_size).transpose()?;
-        let opts = HeadsetOptions {
-            live,
-            device: hmd_device,
-            world_from_stage: graspxr::app::calibrate::default_stage_to_world(),
-            panel: Default::default(),
-            eye_size,
-            exit_after_frames: args.exit_after_frames,
-            report: args.report,
-            api_layers: Vec::new(),
-        };
-        let r = headset::run(system, opts)?;
-        let v = r
-            .validation
-            .as_ref()
-            .map(|v| {
-                if v.layer_enabled {
-                    format!(
-                        ", Vulkan validation {} errors / {} warnings",
-                        v.errors, v.warnings
-                    )
-                } else {
-                    ", Vulkan validation off".to_string()
-                }
-            })
-            .unwrap_or_default();
-        eprintln!(
-            "{} frames ({} shown) in {:.1} s on {} with {}; session ended by the {}{v}, OpenXR messages {} errors / {} warnings",
-            r.frames,
-            r.rendered_frames,
-            r.seconds,
-            r.gpu,
-            r.device,
-            r.exit,
-            r.xr_messages.errors,
-            r.xr_messages.warnings
-        );
-        return Ok(());
-    }
-    let (w, h) = parse_size(&args.size)?;
-    let display = match args.display.as_str() {
-        "mono" => graspxr::ui::DisplayMode::Mono,
-        "sbs" | "side-by-side" => graspxr::ui::DisplayMode::SideBySide,
-        "anaglyph" => graspxr::ui::DisplayMode::Anaglyph,
-        other => anyhow::bail!("--display {other}: use mono, sbs or anaglyph"),
-    };
-    let opts = DesktopOptions {
-        live,
-        display,
+        eye_size: args.eye_size.as_deref().map(parse_size).transpose()?,
         fullscreen: args.fullscreen,
-        size: (w, h),
+        size: parse_size(&args.size)?,
         capture: args.capture,
         capture_frame: args.capture_frame,
         exit_after_frames: args.exit_after_frames,
         report: args.report,
     };
-    let r = run(opts)?;
-    let v = r
-        .validation
-        .as_ref()
-        .map(|v| format!(", validation {} errors / {} warnings", v.errors, v.warnings))
-        .unwrap_or_default();
-    eprintln!(
-        "{} frames in {:.1} s on {}{v}",
-        r.frames, r.seconds, r.device
-    );
+    let summary = graspxr::app::run::run(opts)?;
+    eprintln!("{summary}");
     Ok(())
+}
+
+/// A [`clap::ValueEnum`] argument whose bad value is one line naming the good ones (clap's
+/// own message spans three).
+#[derive(Clone)]
+struct OneOf<E>(std::marker::PhantomData<E>);
+
+impl<E> OneOf<E> {
+    fn new() -> Self {
+        Self(std::marker::PhantomData)
+    }
+}
+
+impl<E: clap::ValueEnum + Clone + Send + Sync + 'static> clap::builder::TypedValueParser
+    for OneOf<E>
+{
+    type Value = E;
+
+    fn parse_ref(
+        &self,
+        _cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> std::result::Result<E, clap::Error> {
+        let s = value.to_string_lossy();
+        E::from_str(&s, false).map_err(|_| {
+            let names: Vec<String> = E::value_variants()
+                .iter()
+                .filter_map(|v| v.to_possible_value())
+                .map(|p| p.get_name().to_string())
+                .collect();
+            let list = match names.split_last() {
+                Some((last, [])) => last.clone(),
+                Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+                None => String::new(),
+            };
+            let flag = arg
+                .and_then(|a| a.get_long())
+                .map(|l| format!("--{l} "))
+                .unwrap_or_default();
+            clap::Error::raw(
+                clap::error::ErrorKind::InvalidValue,
+                format!("{flag}{s}: use {list}\n"),
+            )
+        })
+    }
+
+    fn possible_values(
+        &self,
+    ) -> Option<Box<dyn Iterator<Item = clap::builder::PossibleValue> + '_>> {
+        Some(Box::new(
+            E::value_variants()
+                .iter()
+                .filter_map(|v| v.to_possible_value()),
+        ))
+    }
 }
 
 fn calibrate(args: CalibrateArgs) -> Result<()> {

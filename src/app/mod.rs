@@ -1,9 +1,12 @@
 //! Composition root: builds scenes, hands, devices, loops and recorders into the commands
-//! (`demo`, `export`, `bench --loop`).
+//! (`demo`, `export`, `bench --loop`, `run`). `run` chooses its display and device in
+//! [`device_choice`] and drives the window or the headset through one [`frame_driver`].
 
 pub mod calibrate;
 pub mod demo;
 pub mod desktop;
+pub mod device_choice;
+pub mod frame_driver;
 pub mod headset;
 pub mod live;
 pub mod loop_bench;
@@ -11,5 +14,6 @@ pub mod panel_gpu;
 pub mod render_bench;
 pub mod render_take;
 pub mod retarget;
+pub mod run;
 pub mod script;
 pub mod summary;

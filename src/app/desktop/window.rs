@@ -1,15 +1,16 @@
-//! The desktop window: winit events → mouse device, camera and panel; the live session's
-//! snapshot → renderer → swapchain image, with the egui panel drawn over it.
+//! The desktop window: winit events → mouse device, camera and panel; the frame driver's
+//! frame → renderer → swapchain image, with the egui panel drawn over it.
 //!
-//! Frame: pump the session (newest snapshot, stats), run the panel and apply its actions,
-//! build the frame with [`LiveSession::build_frame`] (IK for every hand drawn), render it
-//! (mono straight into the swapchain image; side-by-side stereo as a multiview pass into a
-//! 2-layer image blitted into the two halves), draw the panel, present. The window never
-//! touches the loop's internals: everything goes through [`LiveSession`].
+//! The window is one pair of ends of the [`FrameDriver`] (which pumps the session, runs the
+//! panel, applies its actions and builds the frame, as for the headset): held keys go to the
+//! mouse device, the panel reads the window's pointer, and the frame is rendered (mono
+//! straight into the swapchain image; side-by-side stereo as a multiview pass into a
+//! 2-layer image blitted into the two halves), the panel drawn over it, and presented. The
+//! window never touches the loop's internals: everything goes through [`LiveSession`].
 
 use std::collections::HashSet;
 use std::path::PathBuf;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use winit::application::ApplicationHandler;
 use winit::dpi::PhysicalSize;
@@ -20,6 +21,8 @@ use winit::raw_window_handle::{HasDisplayHandle, HasWindowHandle};
 use winit::window::{Fullscreen, Window, WindowId};
 
 use super::orbit::Orbit;
+use crate::app::device_choice::start_session;
+use crate::app::frame_driver::{FrameDriver, FrameEnds, FrameError, PanelDrawing, PanelLayout};
 use crate::app::live::{LiveOptions, LiveSession};
 use crate::app::render_take::{apply_gltf_materials, scene_binding};
 use crate::device::mouse::{MouseKey, MouseMapper};
@@ -27,7 +30,7 @@ use crate::gpu::swapchain::WindowSurface;
 use crate::gpu::{ContextOptions, GpuContext, OffscreenTarget, ValidationCounts, vk};
 use crate::render::anaglyph_pass::AnaglyphPass;
 use crate::render::{Camera, FrameDesc, Renderer, RendererOptions, SceneBinding};
-use crate::ui::{DisplayMode, panel};
+use crate::ui::DisplayMode;
 
 /// Width of the control panel, logical pixels.
 pub const PANEL_WIDTH: f32 = 340.0;
@@ -102,49 +105,65 @@ struct Gfx {
     window: Window,
 }
 
+/// The window's ends of the [`FrameDriver`]: held keys in, swapchain image out. Made when
+/// the window is.
+struct WindowEnds {
+    gfx: Gfx,
+    orbit: Orbit,
+    held: HashSet<MouseKey>,
+    capture: Option<(PathBuf, u64)>,
+    report_path: Option<PathBuf>,
+    /// Frames presented.
+    frames: u64,
+    window_px: [u32; 2],
+    panel_px: f32,
+    captured: Option<PathBuf>,
+    start: Instant,
+    /// When the report file was last rewritten (it is refreshed while the window runs).
+    report_written: Option<Instant>,
+}
+
+/// How often the report file is refreshed while the window runs, so a driver (a test, a
+/// script) can follow the hand and the panel without waiting for the exit.
+const REPORT_REFRESH: Duration = Duration::from_millis(200);
+
 struct App {
     opts: DesktopOptions,
-    session: LiveSession,
-    /// Contact clicks and friction per finger on the sound card (silent, after one warning,
-    /// without one), fed the displayed record each frame.
-    audio: crate::audio::ContactAudio,
-    gfx: Option<Gfx>,
-    orbit: Orbit,
-    frame: FrameDesc,
-    frames: u64,
-    last: Instant,
-    start: Instant,
+    driver: FrameDriver,
+    ends: Option<WindowEnds>,
     cursor: Option<(f64, f64)>,
     buttons: HashSet<MouseButton>,
     modifiers: ModifiersState,
-    held: HashSet<MouseKey>,
     error: Option<DesktopError>,
-    report: DesktopReport,
+    start: Instant,
 }
 
 /// Runs the desktop mode until the window closes (or `exit_after_frames`).
 pub fn run(opts: DesktopOptions) -> Result<DesktopReport, DesktopError> {
     let event_loop = EventLoop::new().map_err(|e| DesktopError::NoDisplay(e.to_string()))?;
     event_loop.set_control_flow(ControlFlow::Poll);
-    let mut session = LiveSession::start(&opts.live)?;
+    let (mut session, _) = start_session(
+        &opts.live,
+        opts.live.device.into(),
+        crate::app::calibrate::default_stage_to_world(),
+    )?;
     session.model.display = opts.display;
-    let audio = session.contact_audio();
+    let driver = FrameDriver::new(
+        session,
+        PanelLayout::RightColumn {
+            width: PANEL_WIDTH,
+            help: MouseMapper::HELP,
+        },
+    );
     let mut app = App {
         opts,
-        session,
-        audio,
-        gfx: None,
-        orbit: Orbit::default(),
-        frame: FrameDesc::default(),
-        frames: 0,
-        last: Instant::now(),
-        start: Instant::now(),
+        driver,
+        ends: None,
         cursor: None,
         buttons: HashSet::new(),
         modifiers: ModifiersState::empty(),
-        held: HashSet::new(),
         error: None,
-        report: DesktopReport::default(),
+        start: Instant::now(),
     };
     event_loop
         .run_app(&mut app)
@@ -152,72 +171,266 @@ pub fn run(opts: DesktopOptions) -> Result<DesktopReport, DesktopError> {
     if let Some(e) = app.error.take() {
         return Err(e);
     }
-    let mut report = app.finish();
-    report.seconds = app.start.elapsed().as_secs_f64();
-    if let Some(path) = &app.opts.report {
-        let json = serde_json::to_string_pretty(&report).unwrap_or_default();
-        std::fs::write(path, json).map_err(|e| DesktopError::Io {
+    let App { driver, ends, .. } = app;
+    let report = match &ends {
+        Some(w) => w.report(&driver.session),
+        None => DesktopReport::default(),
+    };
+    if let Some(path) = &report_path(&ends) {
+        write_json(path, &report).map_err(|why| DesktopError::Io {
             path: path.display().to_string(),
-            why: e.to_string(),
+            why,
         })?;
     }
-    let App { session, gfx, .. } = app;
-    drop(gfx);
-    session.stop()?;
+    drop(ends);
+    driver.session.stop()?;
     Ok(report)
 }
 
-impl App {
-    fn finish(&mut self) -> DesktopReport {
-        let r = *self.session.latest();
-        let mut report = std::mem::take(&mut self.report);
-        report.frames = self.frames;
-        report.device = self
-            .gfx
-            .as_ref()
-            .map(|g| g.ctx.info().name.clone())
-            .unwrap_or_default();
-        report.validation = self.gfx.as_ref().map(|g| g.ctx.validation_counts());
-        report.grasper_m = r.output.grasper.pose.translation.to_array();
-        report.aperture_m = r.output.grasper.aperture;
-        report.theta_sigma = r.output.theta.fingers[..r.output.n]
-            .iter()
-            .map(|f| f.sigma)
-            .collect();
-        report.contacts = r.output.contacts[..r.output.n].iter().flatten().count();
-        report.loop_rate_hz = self.session.model.status.rate_hz;
-        report.last_error = self.session.last_error.clone();
-        let ppp = self
-            .gfx
-            .as_ref()
-            .map_or(1.0, |g| g.egui.egui_ctx().pixels_per_point());
-        report.widgets = self
-            .session
-            .model
-            .widget_rects
-            .iter()
-            .map(|(l, r)| (l.clone(), r.map(|v| v * ppp)))
-            .collect();
-        report
-    }
+fn report_path(ends: &Option<WindowEnds>) -> Option<PathBuf> {
+    ends.as_ref().and_then(|w| w.report_path.clone())
+}
 
-    fn write_report(&mut self) {
-        let Some(path) = self.opts.report.clone() else {
-            return;
-        };
-        let mut r = self.finish();
-        self.report.captured = r.captured.clone();
-        self.report.window_px = r.window_px;
-        self.report.panel_px = r.panel_px;
-        r.seconds = self.start.elapsed().as_secs_f64();
-        let tmp = path.with_extension("tmp");
-        let ok = std::fs::write(&tmp, serde_json::to_string_pretty(&r).unwrap_or_default())
-            .and_then(|_| std::fs::rename(&tmp, &path));
-        if let Err(e) = ok {
-            self.session.last_error = Some(format!("{}: {e}", path.display()));
+/// Writes `value` as pretty JSON through a temporary file, so a reader never sees half.
+fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(), String> {
+    let json = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, json)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| e.to_string())
+}
+
+impl WindowEnds {
+    /// The report as of now.
+    fn report(&self, session: &LiveSession) -> DesktopReport {
+        let r = session.latest();
+        let ppp = self.gfx.egui.egui_ctx().pixels_per_point();
+        DesktopReport {
+            frames: self.frames,
+            device: self.gfx.ctx.info().name.clone(),
+            validation: Some(self.gfx.ctx.validation_counts()),
+            window_px: self.window_px,
+            panel_px: self.panel_px,
+            grasper_m: r.output.grasper.pose.translation.to_array(),
+            aperture_m: r.output.grasper.aperture,
+            theta_sigma: r.output.theta.fingers[..r.output.n]
+                .iter()
+                .map(|f| f.sigma)
+                .collect(),
+            contacts: r.output.contacts[..r.output.n].iter().flatten().count(),
+            loop_rate_hz: session.model.status.rate_hz,
+            seconds: self.start.elapsed().as_secs_f64(),
+            captured: self.captured.clone(),
+            last_error: session.last_error.clone(),
+            widgets: session
+                .model
+                .widget_rects
+                .iter()
+                .map(|(l, r)| (l.clone(), r.map(|v| v * ppp)))
+                .collect(),
         }
     }
 
+    /// Rewrites the report file (when one was asked for); a failure shows on the panel.
+    fn write_report(&mut self, session: &mut LiveSession) {
+        let Some(path) = self.report_path.clone() else {
+            return;
+        };
+        self.report_written = Some(Instant::now());
+        if let Err(e) = write_json(&path, &self.report(session)) {
+            session.last_error = Some(format!("{}: {e}", path.display()));
+        }
+    }
+
+    fn recreate_surface(&mut self) -> Result<(), DesktopError> {
+        let size = self.gfx.window.inner_size();
+        self.gfx.surface.recreate(vk::Extent2D {
+            width: size.width,
+            height: size.height,
+        })?;
+        Ok(())
+    }
+
+    /// Frees the panel textures egui dropped, once the GPU is done with the frame.
+    fn free_textures(&mut self, to_free: &[egui::TextureId]) -> Result<(), DesktopError> {
+        if to_free.is_empty() {
+            return Ok(());
+        }
+        self.gfx.surface.wait()?;
+        for id in to_free {
+            self.gfx
+                .egui_renderer
+                .free_texture(*id)
+                .map_err(|e| DesktopError::Ui(e.to_string()))?;
+        }
+        Ok(())
+    }
+}
+
+impl FrameEnds for WindowEnds {
+    type Error = DesktopError;
+
+    fn input(&mut self, session: &mut LiveSession, dt: f64) -> Result<(), DesktopError> {
+        if let Some(m) = session.mouse() {
+            for &k in &self.held {
+                m.key(k, dt);
+            }
+        }
+        session.send_mouse();
+        Ok(())
+    }
+
+    fn panel_input(
+        &mut self,
+        _session: &LiveSession,
+        _dt: f64,
+    ) -> Result<Option<egui::RawInput>, DesktopError> {
+        Ok(Some(self.gfx.egui.take_egui_input(&self.gfx.window)))
+    }
+
+    fn upload_panel_textures(
+        &mut self,
+        delta: &mut egui::TexturesDelta,
+    ) -> Result<Vec<egui::TextureId>, FrameError> {
+        let g = &mut self.gfx;
+        crate::app::panel_gpu::upload_textures(&mut g.egui_renderer, &g.ctx, g.upload_pool, delta)
+            .map_err(FrameError::PanelTextures)
+    }
+
+    fn binding(&self) -> &SceneBinding {
+        &self.gfx.binding
+    }
+
+    fn output(
+        &mut self,
+        session: &mut LiveSession,
+        frame: &FrameDesc,
+        panel: PanelDrawing,
+    ) -> Result<(), DesktopError> {
+        let PanelDrawing {
+            primitives,
+            to_free,
+            pixels_per_point: ppp,
+            platform_output,
+        } = panel;
+        let g = &mut self.gfx;
+        g.egui.handle_platform_output(&g.window, platform_output);
+        let (eye, target, up) = self.orbit.look_at();
+        let camera = Camera {
+            eye,
+            target,
+            up,
+            fov_y_deg: self.orbit.fov_y_deg as f32,
+            ..Camera::default()
+        };
+
+        let Some((cmd, acquired)) = g.surface.begin_frame()? else {
+            self.recreate_surface()?;
+            return self.free_textures(&to_free);
+        };
+        let extent = acquired.target.extent;
+        // The 3D view spans the window left of the panel.
+        let panel_px = (PANEL_WIDTH * ppp).round() as u32;
+        let view_w = extent.width.saturating_sub(panel_px).max(1);
+        let display = session.model.display;
+        if display == DisplayMode::Anaglyph && session.last_error.is_none() {
+            session.last_error = Some(
+                "anaglyph needs a composite pass that is not written yet; showing side-by-side"
+                    .into(),
+            );
+        }
+        match display {
+            DisplayMode::SideBySide | DisplayMode::Anaglyph => {
+                let eye_extent = vk::Extent2D {
+                    width: if display == DisplayMode::SideBySide {
+                        (view_w / 2).max(1)
+                    } else {
+                        view_w
+                    },
+                    height: extent.height,
+                };
+                let fits = g
+                    .stereo_target
+                    .as_ref()
+                    .is_some_and(|t| t.extent() == eye_extent);
+                if !fits {
+                    g.stereo_target = Some(OffscreenTarget::new(
+                        &g.ctx,
+                        eye_extent.width,
+                        eye_extent.height,
+                        2,
+                    )?);
+                }
+                let st = g.stereo_target.as_ref().expect("made above");
+                let views = Renderer::views_for(&camera, eye_extent, true);
+                g.renderer.prepare(frame, &views)?;
+                let mut dst = acquired;
+                dst.target.extent.width = view_w;
+                if display == DisplayMode::SideBySide {
+                    g.renderer.record(cmd, frame, &st.target())?;
+                    g.surface.record_side_by_side(cmd, &st.target(), &dst);
+                } else {
+                    // Full-width eyes for the composite (the pair is overlaid, not tiled).
+                    let mut eyes = st.target();
+                    eyes.final_layout = vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL;
+                    g.renderer.record(cmd, frame, &eyes)?;
+                    if g.anaglyph.is_none() {
+                        g.anaglyph = Some(AnaglyphPass::new(&g.ctx, g.surface.format())?);
+                    }
+                    let pass = g.anaglyph.as_mut().expect("made above");
+                    pass.record(&g.ctx, cmd, &eyes, &dst.target);
+                }
+            }
+            DisplayMode::Mono => {
+                let mut target = acquired.target;
+                target.extent.width = view_w;
+                let views = Renderer::views_for(&camera, target.extent, false);
+                g.renderer.prepare(frame, &views)?;
+                g.renderer.record(cmd, frame, &target)?;
+            }
+        }
+        g.surface.begin_overlay(cmd, &acquired);
+        g.egui_renderer
+            .cmd_draw(cmd, extent, ppp, &primitives)
+            .map_err(|e| DesktopError::Ui(e.to_string()))?;
+        g.surface.end_overlay(cmd);
+        let capture_now = self
+            .capture
+            .as_ref()
+            .is_some_and(|(_, n)| self.frames == *n);
+        if capture_now {
+            g.surface.capture_next();
+        }
+        if !g.surface.finish_frame(&g.ctx, cmd)? {
+            self.recreate_surface()?;
+        }
+        self.free_textures(&to_free)?;
+        self.window_px = [extent.width, extent.height];
+        self.panel_px = panel_px as f32;
+        if capture_now
+            && let Some((path, _)) = self.capture.clone()
+            && let Some((w, h, px)) = self.gfx.surface.take_capture()?
+        {
+            crate::render::output::write_png(&path, w, h, &px).map_err(|e| DesktopError::Io {
+                path: path.display().to_string(),
+                why: e.to_string(),
+            })?;
+            self.captured = Some(path);
+            // A report as of the capture, so a driver (test, script) can aim at the panel
+            // while the window keeps running; the final one replaces it at exit.
+            self.write_report(session);
+        } else if self
+            .report_written
+            .is_none_or(|t| t.elapsed() >= REPORT_REFRESH)
+        {
+            self.write_report(session);
+        }
+        self.frames += 1;
+        Ok(())
+    }
+}
+
+impl App {
     fn create_gfx(&mut self, event_loop: &ActiveEventLoop) -> Result<Gfx, DesktopError> {
         let (w, h) = self.opts.size;
         let mut attrs = Window::default_attributes()
@@ -252,15 +465,15 @@ impl App {
             },
         )?;
         let mut renderer = Renderer::new(&ctx, RendererOptions::default())?;
-        let world = crate::sim::World::new(&self.session.scene)?;
-        let mut binding = scene_binding(&mut renderer, &world, Some(self.session.rig.clone()))?;
-        apply_gltf_materials(&mut renderer, &mut binding, &self.session.scene);
+        let session = &self.driver.session;
+        let world = crate::sim::World::new(&session.scene)?;
+        let mut binding = scene_binding(&mut renderer, &world, Some(session.rig.clone()))?;
+        apply_gltf_materials(&mut renderer, &mut binding, &session.scene);
         let egui_renderer = crate::app::panel_gpu::panel_renderer(&ctx, surface.format())
             .map_err(DesktopError::Ui)?;
         let upload_pool = crate::gpu::commands::create_pool(&ctx)?;
-        let egui_ctx = egui::Context::default();
         let egui = egui_winit::State::new(
-            egui_ctx,
+            self.driver.egui().clone(),
             egui::ViewportId::ROOT,
             &window,
             Some(window.scale_factor() as f32),
@@ -283,17 +496,17 @@ impl App {
 
     /// Pixel height of the 3D view (the mouse mapping's scale).
     fn view_height(&self) -> f64 {
-        self.gfx
+        self.ends
             .as_ref()
-            .map_or(600.0, |g| g.window.inner_size().height.max(1) as f64)
+            .map_or(600.0, |w| w.gfx.window.inner_size().height.max(1) as f64)
     }
 
     fn over_panel(&self, x: f64) -> bool {
-        let Some(g) = &self.gfx else {
+        let Some(w) = &self.ends else {
             return false;
         };
-        let scale = g.window.scale_factor();
-        let width = g.window.inner_size().width as f64;
+        let scale = w.gfx.window.scale_factor();
+        let width = w.gfx.window.inner_size().width as f64;
         x > width - PANEL_WIDTH as f64 * scale
     }
 
@@ -308,208 +521,41 @@ impl App {
             },
             _ => None,
         };
-        if let Some(k) = k {
+        if let (Some(k), Some(w)) = (k, &mut self.ends) {
             if pressed {
-                self.held.insert(k);
+                w.held.insert(k);
             } else {
-                self.held.remove(&k);
+                w.held.remove(&k);
             }
         }
-    }
-
-    fn redraw(&mut self) -> Result<(), DesktopError> {
-        let now = Instant::now();
-        let dt = (now - self.last).as_secs_f64().min(0.1);
-        self.last = now;
-        self.session.pump(dt);
-        let shown = *self.session.display_record();
-        self.audio.update(&shown);
-        for &k in &self.held {
-            if let Some(m) = self.session.mouse() {
-                m.key(k, dt);
-            }
-        }
-        self.session.send_mouse();
-        let Some(g) = &mut self.gfx else {
-            return Ok(());
-        };
-
-        // The panel.
-        let raw = g.egui.take_egui_input(&g.window);
-        let session = &mut self.session;
-        let mut actions = Vec::new();
-        let mut output = g.egui.egui_ctx().run_ui(raw, |root| {
-            egui::Panel::right("graspxr-panel")
-                .exact_size(PANEL_WIDTH)
-                .resizable(false)
-                .show(root, |ui| {
-                    egui::ScrollArea::vertical().show(ui, |ui| {
-                        actions = panel(ui, &mut session.model);
-                        if let Some(e) = &session.last_error {
-                            ui.colored_label(egui::Color32::from_rgb(240, 110, 90), e);
-                        }
-                    });
-                });
-            egui::Area::new(egui::Id::new("graspxr-help"))
-                .anchor(egui::Align2::LEFT_BOTTOM, egui::vec2(8.0, -8.0))
-                .show(root.ctx(), |ui| {
-                    ui.label(
-                        egui::RichText::new(MouseMapper::HELP)
-                            .small()
-                            .color(egui::Color32::from_gray(200)),
-                    );
-                });
-        });
-        session.apply(actions);
-        g.egui
-            .handle_platform_output(&g.window, std::mem::take(&mut output.platform_output));
-        let ppp = output.pixels_per_point;
-        let primitives = g
-            .egui
-            .egui_ctx()
-            .tessellate(std::mem::take(&mut output.shapes), ppp);
-        // Applied here (set) and after the frame (free); drained so nothing is left behind.
-        let to_free = crate::app::panel_gpu::upload_textures(
-            &mut g.egui_renderer,
-            &g.ctx,
-            g.upload_pool,
-            &mut output.textures_delta,
-        )
-        .map_err(DesktopError::Ui)?;
-
-        // The scene: live, or the reviewed take with its ghost hand, or takes A and B.
-        let layers = self.session.layers();
-        self.session
-            .build_frame(&mut self.frame, &g.binding, &layers);
-        let (eye, target, up) = self.orbit.look_at();
-        let camera = Camera {
-            eye,
-            target,
-            up,
-            fov_y_deg: self.orbit.fov_y_deg as f32,
-            ..Camera::default()
-        };
-
-        let Some((cmd, acquired)) = g.surface.begin_frame()? else {
-            let size = g.window.inner_size();
-            g.surface.recreate(vk::Extent2D {
-                width: size.width,
-                height: size.height,
-            })?;
-            return Ok(());
-        };
-        let extent = acquired.target.extent;
-        // The 3D view spans the window left of the panel.
-        let panel_px = (PANEL_WIDTH * ppp).round() as u32;
-        let view_w = extent.width.saturating_sub(panel_px).max(1);
-        if self.session.model.display == DisplayMode::Anaglyph && self.session.last_error.is_none()
-        {
-            self.session.last_error = Some(
-                "anaglyph needs a composite pass that is not written yet; showing side-by-side"
-                    .into(),
-            );
-        }
-        match self.session.model.display {
-            DisplayMode::SideBySide | DisplayMode::Anaglyph => {
-                let eye_extent = vk::Extent2D {
-                    width: if self.session.model.display == DisplayMode::SideBySide {
-                        (view_w / 2).max(1)
-                    } else {
-                        view_w
-                    },
-                    height: extent.height,
-                };
-                let fits = g
-                    .stereo_target
-                    .as_ref()
-                    .is_some_and(|t| t.extent() == eye_extent);
-                if !fits {
-                    g.stereo_target = Some(OffscreenTarget::new(
-                        &g.ctx,
-                        eye_extent.width,
-                        eye_extent.height,
-                        2,
-                    )?);
-                }
-                let st = g.stereo_target.as_ref().expect("made above");
-                let views = Renderer::views_for(&camera, eye_extent, true);
-                g.renderer.prepare(&self.frame, &views)?;
-                let mut dst = acquired;
-                dst.target.extent.width = view_w;
-                if self.session.model.display == DisplayMode::SideBySide {
-                    g.renderer.record(cmd, &self.frame, &st.target())?;
-                    g.surface.record_side_by_side(cmd, &st.target(), &dst);
-                } else {
-                    // Full-width eyes for the composite (the pair is overlaid, not tiled).
-                    let mut eyes = st.target();
-                    eyes.final_layout = vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL;
-                    g.renderer.record(cmd, &self.frame, &eyes)?;
-                    if g.anaglyph.is_none() {
-                        g.anaglyph = Some(AnaglyphPass::new(&g.ctx, g.surface.format())?);
-                    }
-                    let pass = g.anaglyph.as_mut().expect("made above");
-                    pass.record(&g.ctx, cmd, &eyes, &dst.target);
-                }
-            }
-            DisplayMode::Mono => {
-                let mut target = acquired.target;
-                target.extent.width = view_w;
-                let views = Renderer::views_for(&camera, target.extent, false);
-                g.renderer.prepare(&self.frame, &views)?;
-                g.renderer.record(cmd, &self.frame, &target)?;
-            }
-        }
-        g.surface.begin_overlay(cmd, &acquired);
-        g.egui_renderer
-            .cmd_draw(cmd, extent, ppp, &primitives)
-            .map_err(|e| DesktopError::Ui(e.to_string()))?;
-        g.surface.end_overlay(cmd);
-        let capture_now = self.opts.capture.is_some() && self.frames == self.opts.capture_frame;
-        if capture_now {
-            g.surface.capture_next();
-        }
-        if !g.surface.finish_frame(&g.ctx, cmd)? {
-            let size = g.window.inner_size();
-            g.surface.recreate(vk::Extent2D {
-                width: size.width,
-                height: size.height,
-            })?;
-        }
-        if !to_free.is_empty() {
-            g.surface.wait()?;
-            for id in &to_free {
-                g.egui_renderer
-                    .free_texture(*id)
-                    .map_err(|e| DesktopError::Ui(e.to_string()))?;
-            }
-        }
-        if capture_now
-            && let Some(path) = self.opts.capture.clone()
-            && let Some((w, h, px)) = g.surface.take_capture()?
-        {
-            crate::render::output::write_png(&path, w, h, &px).map_err(|e| DesktopError::Io {
-                path: path.display().to_string(),
-                why: e.to_string(),
-            })?;
-            self.report.captured = Some(path);
-            // A report as of the capture, so a driver (test, script) can aim at the panel
-            // while the window keeps running; the final one replaces it at exit.
-            self.write_report();
-        }
-        self.report.window_px = [extent.width, extent.height];
-        self.report.panel_px = panel_px as f32;
-        self.frames += 1;
-        Ok(())
     }
 }
 
 impl ApplicationHandler for App {
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {
-        if self.gfx.is_some() {
+        if self.ends.is_some() {
             return;
         }
         match self.create_gfx(event_loop) {
-            Ok(g) => self.gfx = Some(g),
+            Ok(gfx) => {
+                self.ends = Some(WindowEnds {
+                    gfx,
+                    orbit: Orbit::default(),
+                    held: HashSet::new(),
+                    capture: self
+                        .opts
+                        .capture
+                        .clone()
+                        .map(|p| (p, self.opts.capture_frame)),
+                    report_path: self.opts.report.clone(),
+                    frames: 0,
+                    window_px: [0, 0],
+                    panel_px: 0.0,
+                    captured: None,
+                    start: self.start,
+                    report_written: None,
+                })
+            }
             Err(e) => {
                 self.error = Some(e);
                 event_loop.exit();
@@ -521,15 +567,15 @@ impl ApplicationHandler for App {
         if !matches!(event, WindowEvent::RedrawRequested) {
             log::trace!("window event {event:?}");
         }
-        let consumed = match &mut self.gfx {
-            Some(g) => g.egui.on_window_event(&g.window, &event).consumed,
+        let consumed = match &mut self.ends {
+            Some(w) => w.gfx.egui.on_window_event(&w.gfx.window, &event).consumed,
             None => false,
         };
         match event {
             WindowEvent::CloseRequested => event_loop.exit(),
             WindowEvent::Resized(size) => {
-                if let Some(g) = &mut self.gfx
-                    && let Err(e) = g.surface.recreate(vk::Extent2D {
+                if let Some(w) = &mut self.ends
+                    && let Err(e) = w.gfx.surface.recreate(vk::Extent2D {
                         width: size.width,
                         height: size.height,
                     })
@@ -546,10 +592,11 @@ impl ApplicationHandler for App {
                 }
                 if pressed
                     && event.logical_key == Key::Named(NamedKey::F11)
-                    && let Some(g) = &self.gfx
+                    && let Some(w) = &self.ends
                 {
-                    let full = g.window.fullscreen().is_some();
-                    g.window
+                    let full = w.gfx.window.fullscreen().is_some();
+                    w.gfx
+                        .window
                         .set_fullscreen((!full).then_some(Fullscreen::Borderless(None)));
                 }
                 self.key(&event.logical_key, pressed);
@@ -567,15 +614,17 @@ impl ApplicationHandler for App {
                 if let Some((px, py)) = self.cursor {
                     let (dx, dy) = (x - px, y - py);
                     let h = self.view_height();
-                    if self.buttons.contains(&MouseButton::Left) {
-                        let basis = self.orbit.view_basis(h);
-                        if let Some(m) = self.session.mouse() {
-                            m.drag(&basis, dx, dy);
+                    if let Some(w) = &mut self.ends {
+                        if self.buttons.contains(&MouseButton::Left) {
+                            let basis = w.orbit.view_basis(h);
+                            if let Some(m) = self.driver.session.mouse() {
+                                m.drag(&basis, dx, dy);
+                            }
+                        } else if self.buttons.contains(&MouseButton::Right) {
+                            w.orbit.orbit(dx, dy);
+                        } else if self.buttons.contains(&MouseButton::Middle) {
+                            w.orbit.pan(dx, dy, h);
                         }
-                    } else if self.buttons.contains(&MouseButton::Right) {
-                        self.orbit.orbit(dx, dy);
-                    } else if self.buttons.contains(&MouseButton::Middle) {
-                        self.orbit.pan(dx, dy, h);
                     }
                 }
                 self.cursor = Some((x, y));
@@ -585,25 +634,27 @@ impl ApplicationHandler for App {
                     MouseScrollDelta::LineDelta(_, y) => y as f64,
                     MouseScrollDelta::PixelDelta(p) => p.y / 40.0,
                 };
-                if self.modifiers.control_key() {
-                    self.orbit.zoom(lines);
-                } else {
-                    let basis = self.orbit.view_basis(self.view_height());
-                    if let Some(m) = self.session.mouse() {
-                        m.wheel(&basis, lines);
+                let h = self.view_height();
+                if let Some(w) = &mut self.ends {
+                    if self.modifiers.control_key() {
+                        w.orbit.zoom(lines);
+                    } else {
+                        let basis = w.orbit.view_basis(h);
+                        if let Some(m) = self.driver.session.mouse() {
+                            m.wheel(&basis, lines);
+                        }
                     }
                 }
             }
             WindowEvent::RedrawRequested => {
-                if let Err(e) = self.redraw() {
+                let Some(w) = &mut self.ends else {
+                    return;
+                };
+                if let Err(e) = self.driver.frame(w) {
                     self.error = Some(e);
                     event_loop.exit();
                 }
-                if self
-                    .opts
-                    .exit_after_frames
-                    .is_some_and(|n| self.frames >= n)
-                {
+                if self.opts.exit_after_frames.is_some_and(|n| w.frames >= n) {
                     event_loop.exit();
                 }
             }
@@ -612,8 +663,8 @@ impl ApplicationHandler for App {
     }
 
     fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
-        if let Some(g) = &self.gfx {
-            g.window.request_redraw();
+        if let Some(w) = &self.ends {
+            w.gfx.window.request_redraw();
         }
     }
 }
@@ -622,5 +673,11 @@ impl Drop for Gfx {
     fn drop(&mut self) {
         let _ = self.ctx.wait_idle();
         crate::gpu::commands::destroy_pool(&self.ctx, self.upload_pool);
+    }
+}
+
+impl From<FrameError> for DesktopError {
+    fn from(e: FrameError) -> Self {
+        DesktopError::Ui(e.to_string())
     }
 }

@@ -1,9 +1,23 @@
 //! What a headset run reports (`graspxr run --report`): the fields are a contract for tests
 //! and tools, which judge a run by them together with the runtime's own log.
+//!
+//! While the session runs, an [`Observer`] watches each frame at a fixed cost: it counts,
+//! keeps frame indices and panel actions in lists reserved once and capped at
+//! [`LIST_CAP`], and keeps the newest eye views as they came; names, Debug strings and eye
+//! records are made once, when the report is written. An hour in the headset costs the
+//! frame loop no more than a test's two seconds.
+
+use openxr as xr;
 
 use crate::gpu::ValidationCounts;
 use crate::math::Pose;
+use crate::ui::UiAction;
+use crate::xr::Phase;
 use crate::xr::system::XrMessages;
+
+/// Most entries each list of the report keeps (contact frames, vibration frames, panel
+/// actions): minutes of frames, far more than any scripted test; the counts go on past it.
+pub const LIST_CAP: usize = 4096;
 
 /// What a headset run did (the report file's fields are a contract for tests and tools).
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -24,15 +38,20 @@ pub struct HeadsetReport {
     pub xr_messages: XrMessages,
     pub profiles: [Option<String>; 2],
     /// Frame indices (counted like the runtime counts xrEndFrame) with any finger in
-    /// contact, and with a vibration applied.
+    /// contact, and with a vibration applied: the first [`LIST_CAP`] of each, and how many
+    /// there were in all.
     pub contact_frames: Vec<u64>,
+    pub contact_frame_count: u64,
     pub vibration_frames: Vec<u64>,
+    pub vibration_frame_count: u64,
     pub vibrations_applied: u64,
     pub vibrations_stopped: u64,
     /// Highest rise of each object above its start, metres (the lift test).
     pub object_rise_m: Vec<(String, f64)>,
-    /// Panel actions carried out, in order (Debug form).
+    /// Panel actions carried out, in order (Debug form): the first [`LIST_CAP`], and how
+    /// many there were in all.
     pub ui_actions: Vec<String>,
+    pub ui_action_count: u64,
     /// Where the panel's labelled controls are, panel pixels [min x, min y, max x, max y].
     pub widgets: Vec<(String, [f32; 4])>,
     pub panel_px: [u32; 2],
@@ -63,4 +82,189 @@ pub struct EyeReport {
 pub(super) fn pose_array(p: &Pose) -> [f64; 7] {
     let (q, t) = (p.rotation, p.translation);
     [t.x, t.y, t.z, q.x, q.y, q.z, q.w]
+}
+
+impl EyeReport {
+    pub(super) fn from_view(v: &xr::View) -> Self {
+        Self {
+            position: [v.pose.position.x, v.pose.position.y, v.pose.position.z],
+            orientation: [
+                v.pose.orientation.x,
+                v.pose.orientation.y,
+                v.pose.orientation.z,
+                v.pose.orientation.w,
+            ],
+            fov: [
+                v.fov.angle_left,
+                v.fov.angle_right,
+                v.fov.angle_up,
+                v.fov.angle_down,
+            ],
+        }
+    }
+}
+
+/// Up to [`LIST_CAP`] items, reserved up front (pushing never allocates), and the count of
+/// all pushed.
+#[derive(Clone, Debug)]
+pub(super) struct Capped<T> {
+    items: Vec<T>,
+    total: u64,
+}
+
+impl<T> Capped<T> {
+    pub(super) fn new() -> Self {
+        Self {
+            items: Vec::with_capacity(LIST_CAP),
+            total: 0,
+        }
+    }
+
+    pub(super) fn push(&mut self, item: T) {
+        if self.items.len() < LIST_CAP {
+            self.items.push(item);
+        }
+        self.total += 1;
+    }
+
+    pub(super) fn items(&self) -> &[T] {
+        &self.items
+    }
+
+    pub(super) fn total(&self) -> u64 {
+        self.total
+    }
+}
+
+/// Frame indices, each at most once (a frame may vibrate both hands).
+#[derive(Clone, Debug)]
+pub(super) struct FrameList {
+    frames: Capped<u64>,
+    last: Option<u64>,
+}
+
+impl FrameList {
+    pub(super) fn new() -> Self {
+        Self {
+            frames: Capped::new(),
+            last: None,
+        }
+    }
+
+    pub(super) fn mark(&mut self, frame: u64) {
+        if self.last != Some(frame) {
+            self.last = Some(frame);
+            self.frames.push(frame);
+        }
+    }
+}
+
+/// What the frame loop tells the report, at a fixed cost per frame.
+#[derive(Clone)]
+pub(super) struct Observer {
+    pub(super) states: Vec<Phase>,
+    pub(super) contact: FrameList,
+    pub(super) vibration: FrameList,
+    pub(super) actions: Capped<UiAction>,
+    /// Start height of each object, and its highest rise above it.
+    start_heights: Vec<f64>,
+    rise_m: Vec<f64>,
+    /// The newest located eyes (copied, two small structs).
+    pub(super) eyes: Option<[xr::View; 2]>,
+    pub(super) rendered_frames: u64,
+}
+
+impl Observer {
+    pub(super) fn new(start_heights: Vec<f64>) -> Self {
+        Self {
+            states: Vec::new(),
+            contact: FrameList::new(),
+            vibration: FrameList::new(),
+            actions: Capped::new(),
+            rise_m: vec![0.0; start_heights.len()],
+            start_heights,
+            eyes: None,
+            rendered_frames: 0,
+        }
+    }
+
+    /// The objects' heights in the newest snapshot (the lift test's highest rise).
+    pub(super) fn heights(&mut self, poses: &[Pose]) {
+        for ((r, h0), p) in self.rise_m.iter_mut().zip(&self.start_heights).zip(poses) {
+            *r = r.max(p.translation.y - h0);
+        }
+    }
+
+    /// Moves what was observed into `report` (names and Debug strings made here, once).
+    pub(super) fn fill(&self, report: &mut HeadsetReport, object_names: &[String]) {
+        report.states = self.states.iter().map(|p| p.name().to_string()).collect();
+        report.contact_frames = self.contact.frames.items().to_vec();
+        report.contact_frame_count = self.contact.frames.total();
+        report.vibration_frames = self.vibration.frames.items().to_vec();
+        report.vibration_frame_count = self.vibration.frames.total();
+        report.ui_actions = self
+            .actions
+            .items()
+            .iter()
+            .map(|a| format!("{a:?}"))
+            .collect();
+        report.ui_action_count = self.actions.total();
+        report.object_rise_m = object_names
+            .iter()
+            .cloned()
+            .zip(self.rise_m.iter().copied().chain(std::iter::repeat(0.0)))
+            .collect();
+        report.eyes = self
+            .eyes
+            .iter()
+            .flatten()
+            .map(EyeReport::from_view)
+            .collect();
+        report.rendered_frames = self.rendered_frames;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lists_stop_at_the_cap_and_counts_go_on_without_allocating() {
+        let mut l = FrameList::new();
+        let cap = l.frames.items.capacity();
+        for f in 0..(LIST_CAP as u64 + 1000) {
+            l.mark(f);
+            l.mark(f); // twice in one frame counts once
+        }
+        assert_eq!(l.frames.items().len(), LIST_CAP);
+        assert_eq!(l.frames.total(), LIST_CAP as u64 + 1000);
+        assert_eq!(l.frames.items()[LIST_CAP - 1], LIST_CAP as u64 - 1);
+        // Never grew past what was reserved at the start.
+        assert_eq!(l.frames.items.capacity(), cap);
+    }
+
+    #[test]
+    fn the_report_gets_names_debug_strings_and_the_highest_rise() {
+        let mut o = Observer::new(vec![0.0, 0.025]);
+        o.states.extend([Phase::Idle, Phase::Ready]);
+        o.contact.mark(3);
+        o.actions.push(UiAction::StartRecording);
+        o.heights(&[
+            Pose::from_translation(glam::DVec3::new(0.0, 0.0, 0.0)),
+            Pose::from_translation(glam::DVec3::new(0.0, 0.125, 0.0)),
+        ]);
+        o.heights(&[
+            Pose::from_translation(glam::DVec3::new(0.0, 0.0, 0.0)),
+            Pose::from_translation(glam::DVec3::new(0.0, 0.05, 0.0)),
+        ]);
+        let mut r = HeadsetReport::default();
+        o.fill(&mut r, &["ground".into(), "block".into()]);
+        assert_eq!(r.states, ["IDLE", "READY"]);
+        assert_eq!(r.contact_frames, [3]);
+        assert_eq!(r.ui_actions, ["StartRecording"]);
+        assert_eq!(r.ui_action_count, 1);
+        assert_eq!(r.object_rise_m[0], ("ground".to_string(), 0.0));
+        assert!((r.object_rise_m[1].1 - 0.1).abs() < 1e-12);
+        assert!(r.eyes.is_empty());
+    }
 }

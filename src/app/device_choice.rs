@@ -1,0 +1,438 @@
+//! Which display shows the live scene, where the fingertips come from, and which colocation
+//! calibration places them: chosen here, once, for the desktop window and the headset, and
+//! the chosen device opened here too ([`start_session`]). A new fingertip device (a haptic
+//! arm's driver) is a [`DeviceArg`] value, a [`Fingertips`] value and an arm of
+//! [`start_session`]; the displays only see the [`LiveSession`] it feeds.
+
+use std::path::PathBuf;
+
+use crate::app::demo::DemoError;
+use crate::app::headset::HeadsetDevice;
+use crate::app::live::{LiveDevice, LiveOptions, LiveSession};
+use crate::device::HapticDevice;
+use crate::device::xr::{XrFeed, XrFingertipDevice, XrGeometry, XrHand, XrSource};
+use crate::math::Pose;
+use crate::ui::DisplayMode;
+use crate::xr::{XrError, XrSystem};
+
+/// `--device`: where the fingertips come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum DeviceArg {
+    /// Mouse and keyboard (desktop).
+    Mouse,
+    /// The scene's task played by the simulated operator, a stand-in for a haptic arm.
+    Scripted,
+    /// Tracked thumb and index tips (XR_EXT_hand_tracking).
+    XrHands,
+    /// The right controller; the trigger closes the pinch.
+    XrControllers,
+}
+
+impl DeviceArg {
+    /// The spelling on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            DeviceArg::Mouse => "mouse",
+            DeviceArg::Scripted => "scripted",
+            DeviceArg::XrHands => "xr-hands",
+            DeviceArg::XrControllers => "xr-controllers",
+        }
+    }
+
+    fn needs_headset(self) -> bool {
+        matches!(self, DeviceArg::XrHands | DeviceArg::XrControllers)
+    }
+}
+
+/// `--display`: how the desktop window presents the stereo pair.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum DisplayArg {
+    #[default]
+    Mono,
+    /// Side-by-side stereo.
+    #[value(name = "sbs", alias = "side-by-side")]
+    Sbs,
+    Anaglyph,
+}
+
+impl From<DisplayArg> for DisplayMode {
+    fn from(d: DisplayArg) -> Self {
+        match d {
+            DisplayArg::Mono => DisplayMode::Mono,
+            DisplayArg::Sbs => DisplayMode::SideBySide,
+            DisplayArg::Anaglyph => DisplayMode::Anaglyph,
+        }
+    }
+}
+
+/// The chosen fingertip device.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fingertips {
+    Mouse,
+    /// A haptic arm: today the scripted operator, placed by the colocation calibration.
+    ScriptedArm,
+    XrHands,
+    XrControllers,
+}
+
+impl Fingertips {
+    /// The live session's own device kind (the `xr-*` devices are handed to it built).
+    pub fn live_device(self) -> LiveDevice {
+        match self {
+            Fingertips::Mouse => LiveDevice::Mouse,
+            _ => LiveDevice::Scripted,
+        }
+    }
+
+    /// What the headset reads it as; `None` for the mouse (desktop only).
+    pub fn headset_device(self) -> Option<HeadsetDevice> {
+        match self {
+            Fingertips::Mouse => None,
+            Fingertips::ScriptedArm => Some(HeadsetDevice::Arm),
+            Fingertips::XrHands => Some(HeadsetDevice::Hands),
+            Fingertips::XrControllers => Some(HeadsetDevice::Controllers),
+        }
+    }
+}
+
+impl From<LiveDevice> for Fingertips {
+    fn from(d: LiveDevice) -> Self {
+        match d {
+            LiveDevice::Mouse => Fingertips::Mouse,
+            LiveDevice::Scripted => Fingertips::ScriptedArm,
+        }
+    }
+}
+
+impl From<HeadsetDevice> for Fingertips {
+    fn from(d: HeadsetDevice) -> Self {
+        match d {
+            HeadsetDevice::Arm => Fingertips::ScriptedArm,
+            HeadsetDevice::Hands => Fingertips::XrHands,
+            HeadsetDevice::Controllers => Fingertips::XrControllers,
+        }
+    }
+}
+
+/// What the headset probe tells the choice (an [`XrSystem`]; tests give a stand-in).
+pub trait HeadsetProbe {
+    fn hand_tracking(&self) -> bool;
+    /// `system on runtime`, for the decision line.
+    fn describe(&self) -> String;
+}
+
+impl HeadsetProbe for XrSystem {
+    fn hand_tracking(&self) -> bool {
+        self.hand_tracking
+    }
+
+    fn describe(&self) -> String {
+        format!("{} on {}", self.system_name, self.runtime_name)
+    }
+}
+
+/// What `graspxr run` was asked for.
+#[derive(Clone, Debug, Default)]
+pub struct Request {
+    /// `--desktop`: the window even when a headset answers.
+    pub desktop: bool,
+    /// `--headset`: fail with the reason instead of falling back to the window.
+    pub headset: bool,
+    pub device: Option<DeviceArg>,
+    pub display: DisplayArg,
+    pub calibration: Option<PathBuf>,
+    pub no_calibration: bool,
+}
+
+/// Where the scene is shown.
+pub enum Place<S> {
+    Desktop(DisplayMode),
+    Headset(S),
+}
+
+/// The choice, with the lines that explain it to the user (in order).
+pub struct Choice<S> {
+    pub place: Place<S>,
+    pub fingertips: Fingertips,
+    /// The colocation calibration for a haptic arm (named, else the saved one).
+    pub calibration: Option<PathBuf>,
+    pub notes: Vec<String>,
+}
+
+/// A choice that cannot be made; one line naming the fix.
+#[derive(Debug, thiserror::Error)]
+pub enum ChoiceError {
+    #[error("--device {} needs the headset; drop --desktop", .0.name())]
+    NeedsHeadset(DeviceArg),
+    #[error("--device mouse is for the desktop window; add --desktop")]
+    MouseInHeadset,
+    #[error("no headset: {0}")]
+    NoHeadset(XrError),
+}
+
+/// Chooses display, device and calibration. `probe` opens the headset (not called with
+/// `--desktop`); `saved_calibration` is the saved calibration file when one exists.
+pub fn choose<S: HeadsetProbe>(
+    req: &Request,
+    probe: impl FnOnce() -> Result<S, XrError>,
+    saved_calibration: Option<PathBuf>,
+) -> Result<Choice<S>, ChoiceError> {
+    let mut notes = Vec::new();
+    let wants_headset = req.device.is_some_and(DeviceArg::needs_headset);
+    let system = if req.desktop {
+        if let Some(d) = req.device.filter(|d| d.needs_headset()) {
+            return Err(ChoiceError::NeedsHeadset(d));
+        }
+        notes.push("graspxr run: desktop window (--desktop)".to_string());
+        None
+    } else {
+        match probe() {
+            Ok(system) => {
+                notes.push(format!("graspxr run: headset ({})", system.describe()));
+                Some(system)
+            }
+            Err(e) if req.headset || wants_headset => return Err(ChoiceError::NoHeadset(e)),
+            Err(e) => {
+                notes.push(format!("graspxr run: desktop window, because {e}"));
+                None
+            }
+        }
+    };
+    let fingertips = match (req.device, &system) {
+        (None | Some(DeviceArg::Mouse), None) => Fingertips::Mouse,
+        (Some(DeviceArg::Mouse), Some(_)) => return Err(ChoiceError::MouseInHeadset),
+        (Some(DeviceArg::Scripted), _) => Fingertips::ScriptedArm,
+        (Some(DeviceArg::XrHands), _) => Fingertips::XrHands,
+        (Some(DeviceArg::XrControllers), _) => Fingertips::XrControllers,
+        (None, Some(s)) if s.hand_tracking() => Fingertips::XrHands,
+        (None, Some(_)) => Fingertips::XrControllers,
+    };
+    // A haptic arm (the scripted operator stands in for one) is placed by the colocation
+    // calibration: the one named, else the saved one. Tracked hands and controllers are
+    // in the stage already; the mouse has no physical frame.
+    let calibration = match (&req.calibration, req.no_calibration, fingertips) {
+        (Some(path), _, _) => Some(path.clone()),
+        (None, false, Fingertips::ScriptedArm) => saved_calibration.inspect(|p| {
+            notes.push(format!(
+                "graspxr run: applying the calibration {} (--no-calibration to skip)",
+                p.display()
+            ))
+        }),
+        _ => None,
+    };
+    let place = match system {
+        Some(s) => Place::Headset(s),
+        None => Place::Desktop(req.display.into()),
+    };
+    Ok(Choice {
+        place,
+        fingertips,
+        calibration,
+        notes,
+    })
+}
+
+/// Opens the chosen device and starts the live session on it. The `xr-*` devices are fed
+/// by the headset's frame loop through the returned [`XrFeed`]; `world_from_stage` places
+/// their stage samples in the scene.
+pub fn start_session(
+    live: &LiveOptions,
+    fingertips: Fingertips,
+    world_from_stage: Pose,
+) -> Result<(LiveSession, Option<XrFeed>), DemoError> {
+    let (source, label) = match fingertips {
+        Fingertips::Mouse | Fingertips::ScriptedArm => {
+            let opts = LiveOptions {
+                device: fingertips.live_device(),
+                ..live.clone()
+            };
+            return Ok((LiveSession::start(&opts)?, None));
+        }
+        Fingertips::XrHands => (XrSource::Hands, "xr-hands"),
+        Fingertips::XrControllers => (
+            XrSource::Controllers {
+                hand: XrHand::Right,
+            },
+            "xr-controllers",
+        ),
+    };
+    let (device, feed) = XrFingertipDevice::new(source, world_from_stage, XrGeometry::default());
+    let session =
+        LiveSession::start_colocated(live, Box::new(device) as Box<dyn HapticDevice>, label)?;
+    Ok((session, Some(feed)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct FakeHmd {
+        hands: bool,
+    }
+
+    impl HeadsetProbe for FakeHmd {
+        fn hand_tracking(&self) -> bool {
+            self.hands
+        }
+        fn describe(&self) -> String {
+            "Fake HMD on test".into()
+        }
+    }
+
+    fn hmd(hands: bool) -> impl FnOnce() -> Result<FakeHmd, XrError> {
+        move || Ok(FakeHmd { hands })
+    }
+
+    fn none() -> Result<FakeHmd, XrError> {
+        Err(XrError::NoRuntime("no manifest".into()))
+    }
+
+    fn req(device: Option<DeviceArg>) -> Request {
+        Request {
+            device,
+            ..Request::default()
+        }
+    }
+
+    #[test]
+    fn without_a_headset_the_window_opens_with_the_mouse_and_says_why() {
+        let c = choose(&req(None), none, None).unwrap();
+        assert!(matches!(c.place, Place::Desktop(DisplayMode::Mono)));
+        assert_eq!(c.fingertips, Fingertips::Mouse);
+        assert_eq!(c.notes.len(), 1);
+        assert!(
+            c.notes[0].starts_with("graspxr run: desktop window, because no OpenXR runtime"),
+            "{:?}",
+            c.notes
+        );
+        // --headset (or an xr device) insists instead.
+        let insist = Request {
+            headset: true,
+            ..req(None)
+        };
+        let e = choose(&insist, none, None).err().unwrap().to_string();
+        assert!(
+            e.starts_with("no headset: no OpenXR runtime answered"),
+            "{e}"
+        );
+        let e = choose(&req(Some(DeviceArg::XrHands)), none, None)
+            .err()
+            .unwrap();
+        assert!(matches!(e, ChoiceError::NoHeadset(_)));
+    }
+
+    #[test]
+    fn the_headset_defaults_to_hands_when_tracked_else_the_controller() {
+        let c = choose(&req(None), hmd(true), None).unwrap();
+        assert!(matches!(c.place, Place::Headset(_)));
+        assert_eq!(c.fingertips, Fingertips::XrHands);
+        assert_eq!(c.notes, ["graspxr run: headset (Fake HMD on test)"]);
+        let c = choose(&req(None), hmd(false), None).unwrap();
+        assert_eq!(c.fingertips, Fingertips::XrControllers);
+        assert_eq!(
+            c.fingertips.headset_device(),
+            Some(HeadsetDevice::Controllers)
+        );
+    }
+
+    #[test]
+    fn impossible_combinations_are_one_line_naming_the_fix() {
+        let e = choose(&req(Some(DeviceArg::Mouse)), hmd(true), None)
+            .err()
+            .unwrap()
+            .to_string();
+        assert_eq!(e, "--device mouse is for the desktop window; add --desktop");
+        let desk = Request {
+            desktop: true,
+            ..req(Some(DeviceArg::XrControllers))
+        };
+        let mut probed = false;
+        let e = choose(
+            &desk,
+            || {
+                probed = true;
+                none()
+            },
+            None,
+        )
+        .err()
+        .unwrap()
+        .to_string();
+        assert_eq!(
+            e,
+            "--device xr-controllers needs the headset; drop --desktop"
+        );
+        assert!(!probed, "--desktop must not open the headset");
+    }
+
+    #[test]
+    fn only_a_haptic_arm_takes_the_saved_calibration() {
+        let saved = Some(PathBuf::from("/cfg/graspxr/calibration.json"));
+        let arm = Request {
+            desktop: true,
+            ..req(Some(DeviceArg::Scripted))
+        };
+        let c = choose(&arm, none, saved.clone()).unwrap();
+        assert_eq!(c.fingertips, Fingertips::ScriptedArm);
+        assert_eq!(c.calibration, saved);
+        assert_eq!(
+            c.notes[1],
+            "graspxr run: applying the calibration /cfg/graspxr/calibration.json (--no-calibration to skip)"
+        );
+        let skip = Request {
+            no_calibration: true,
+            ..arm.clone()
+        };
+        assert_eq!(
+            choose(&skip, none, saved.clone()).unwrap().calibration,
+            None
+        );
+        // The mouse and tracked hands ignore the saved file; a named one is always passed.
+        assert_eq!(
+            choose(&req(None), none, saved.clone()).unwrap().calibration,
+            None
+        );
+        assert_eq!(
+            choose(&req(None), hmd(true), saved.clone())
+                .unwrap()
+                .calibration,
+            None
+        );
+        let named = Request {
+            calibration: Some(PathBuf::from("cal.json")),
+            ..req(None)
+        };
+        assert_eq!(
+            choose(&named, none, None).unwrap().calibration,
+            Some(PathBuf::from("cal.json"))
+        );
+    }
+
+    #[test]
+    fn display_spellings_are_todays() {
+        use clap::ValueEnum;
+        let names: Vec<String> = DisplayArg::value_variants()
+            .iter()
+            .filter_map(|v| v.to_possible_value())
+            .map(|p| p.get_name().to_string())
+            .collect();
+        assert_eq!(names, ["mono", "sbs", "anaglyph"]);
+        assert_eq!(
+            DisplayArg::from_str("side-by-side", false),
+            Ok(DisplayArg::Sbs)
+        );
+        assert_eq!(DisplayMode::from(DisplayArg::Sbs), DisplayMode::SideBySide);
+        let devices: Vec<&str> = DeviceArg::value_variants()
+            .iter()
+            .map(|d| d.name())
+            .collect();
+        for d in DeviceArg::value_variants() {
+            assert_eq!(
+                d.to_possible_value().unwrap().get_name(),
+                d.name(),
+                "clap spells {d:?} as the help does"
+            );
+        }
+        assert_eq!(devices, ["mouse", "scripted", "xr-hands", "xr-controllers"]);
+    }
+}
