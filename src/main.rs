@@ -107,7 +107,8 @@ struct RunArgs {
     /// Close after this many frames.
     #[arg(long, value_name = "N")]
     exit_after_frames: Option<u64>,
-    /// Write a JSON report at exit (frames, validation counts, final hand state).
+    /// Write a JSON report at exit (frames, validation counts, final hand state); the
+    /// desktop window also rewrites it while it runs.
     #[arg(long, value_name = "JSON")]
     report: Option<PathBuf>,
     /// `graspxr calibrate` output to apply to the haptic device (default: the default file,

@@ -1,7 +1,9 @@
 //! `graspxr run --desktop` in a real X server (Xvfb) on lavapipe with validation: the window
 //! opens and draws a frame matching its golden, a mouse drag injected through the X server
 //! (xdotool, so the real winit path) moves the hand, and a click on the panel's σ slider
-//! reshapes the hand on the real-time loop. Re-bless with `GRASPXR_BLESS=1`.
+//! reshapes the hand on the real-time loop. Re-bless with `GRASPXR_BLESS=1`. The test paces
+//! on what the window reports (it rewrites its report while running): each input waits for
+//! frames drawn after it, or for its effect on the loop, never a fixed time.
 
 use graspxr::render::output::{read_png, write_png};
 use std::path::{Path, PathBuf};
@@ -73,6 +75,54 @@ fn xdotool(display: &str, args: &[&str]) -> String {
 
 fn report(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The report as the window last wrote it (it rewrites it, whole, while running).
+fn try_report(path: &Path) -> Option<serde_json::Value> {
+    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+}
+
+/// Waits (a minute at most) for the window's report to show `what`.
+fn wait_report(
+    path: &Path,
+    what: &str,
+    ok: impl Fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
+    let t0 = Instant::now();
+    loop {
+        if let Some(r) = try_report(path)
+            && ok(&r)
+        {
+            return r;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "timed out waiting for {what}; the report: {:?}",
+            try_report(path)
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn frames(r: &serde_json::Value) -> u64 {
+    r["frames"].as_u64().expect("frames in the report")
+}
+
+/// Waits until the window reports `n` frames drawn after `since`: the input sent before
+/// this call has been handled by then.
+fn frames_later(path: &Path, since: u64, n: u64) -> serde_json::Value {
+    wait_report(path, &format!("{n} frames after frame {since}"), |r| {
+        frames(r) >= since + n
+    })
+}
+
+fn grasper(r: &serde_json::Value) -> Vec<f64> {
+    r["grasper_m"]
+        .as_array()
+        .expect("grasper_m in the report")
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect()
 }
 
 /// The 3D view part of a window capture (left of the panel): the panel's status line shows
@@ -186,12 +236,7 @@ fn desktop_window_renders_and_answers_injected_mouse_and_panel_input() {
     assert_eq!((w, h), (800, 500));
     let (vw, view) = view_region(w, h, &px, panel);
     compare_golden("desktop-mono.png", vw, h, &view);
-    let g0: Vec<f64> = first["grasper_m"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
+    let g0 = grasper(&first);
     let sigma0 = first["theta_sigma"][0].as_f64().unwrap();
 
     // A 100 px downward drag in the 3D view, then a click near the right end of the σ thumb
@@ -207,13 +252,17 @@ fn desktop_window_renders_and_answers_injected_mouse_and_panel_input() {
     assert!(geometry.contains("Position: 0,0"), "{geometry}");
     xdotool(&display, &["windowfocus", "--sync", &wid]);
     xdotool(&display, &["mousemove", "150", "150"]);
-    std::thread::sleep(Duration::from_millis(100));
+    let mut seen = frames_later(&rep, frames(&first), 2);
     xdotool(&display, &["mousedown", "1"]);
     for y in [170, 190, 210, 230, 250] {
         xdotool(&display, &["mousemove", "150", &y.to_string()]);
-        std::thread::sleep(Duration::from_millis(60));
+        // Each step on its own frames, as a hand drags.
+        seen = frames_later(&rep, frames(&seen), 1);
     }
     xdotool(&display, &["mouseup", "1"]);
+    wait_report(&rep, "the drag to move the hand down", |r| {
+        grasper(r)[1] < g0[1] - 0.05
+    });
     let rect = first["widgets"]
         .as_array()
         .unwrap()
@@ -225,24 +274,23 @@ fn desktop_window_renders_and_answers_injected_mouse_and_panel_input() {
         rect[0].as_f64().unwrap() + 95.0,
         0.5 * (rect[1].as_f64().unwrap() + rect[3].as_f64().unwrap()),
     );
-    // Press, hold a few frames, release: egui reads the pointer per frame.
+    // Hover, press, hold a few frames, release: egui reads the pointer per frame.
     xdotool(
         &display,
         &["mousemove", &format!("{x:.0}"), &format!("{y:.0}")],
     );
-    std::thread::sleep(Duration::from_millis(200));
+    let seen = frames_later(&rep, frames(&seen), 2);
     xdotool(&display, &["mousedown", "1"]);
-    std::thread::sleep(Duration::from_millis(300));
+    let seen = frames_later(&rep, frames(&seen), 3);
     xdotool(&display, &["mouseup", "1"]);
-    std::thread::sleep(Duration::from_millis(1500));
-    // Escape twice over the 3D view: the first may only take the keyboard focus from the
-    // slider.
+    wait_report(&rep, "the slider click to reach the loop", |r| {
+        r["theta_sigma"][0].as_f64().unwrap_or(0.0) > sigma0 + 0.5
+    });
+    // Escape over the 3D view until the window closes: the first may only take the
+    // keyboard focus from the slider.
     xdotool(&display, &["mousemove", "150", "300"]);
-    for _ in 0..2 {
-        xdotool(&display, &["key", "Escape"]);
-        std::thread::sleep(Duration::from_millis(300));
-    }
     let t0 = Instant::now();
+    let mut seen = seen;
     let status = loop {
         if let Some(s) = app.0.try_wait().unwrap() {
             break s;
@@ -251,7 +299,19 @@ fn desktop_window_renders_and_answers_injected_mouse_and_panel_input() {
             t0.elapsed() < Duration::from_secs(60),
             "the window did not close"
         );
-        std::thread::sleep(Duration::from_millis(100));
+        xdotool(&display, &["key", "Escape"]);
+        // Until the window has drawn frames after the key (it was handled), or it is gone.
+        let before = frames(&seen);
+        let t1 = Instant::now();
+        while app.0.try_wait().unwrap().is_none() && t1.elapsed() < Duration::from_secs(30) {
+            if let Some(r) = try_report(&rep)
+                && frames(&r) >= before + 2
+            {
+                seen = r;
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
     };
     let mut stderr = String::new();
     if let Some(mut e) = app.0.stderr.take() {
@@ -265,12 +325,7 @@ fn desktop_window_renders_and_answers_injected_mouse_and_panel_input() {
     assert_eq!(v["layer_enabled"], true);
     assert_eq!(v["errors"].as_u64(), Some(0), "{stderr}");
     assert_eq!(v["warnings"].as_u64(), Some(0), "{stderr}");
-    let g1: Vec<f64> = last["grasper_m"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
+    let g1 = grasper(&last);
     // 100 px at the default camera (0.5 m, 45° over 500 px) is 8.3 cm along the view's up.
     let moved =
         ((g1[0] - g0[0]).powi(2) + (g1[1] - g0[1]).powi(2) + (g1[2] - g0[2]).powi(2)).sqrt();

@@ -61,14 +61,25 @@ fn ctrl_c_ends_a_running_session_cleanly() {
         .stderr(Stdio::null())
         .spawn()
         .expect("graspxr starts");
-    // Wait until the session is focused, then interrupt it.
+    // Wait until the session is focused and the app has ended a few frames with its layers
+    // (it is running its frame loop, not still setting up), then interrupt it.
     let t0 = Instant::now();
     let events = out.join("events.jsonl");
-    while !std::fs::read_to_string(&events).is_ok_and(|s| s.contains("\"FOCUSED\"")) {
-        assert!(t0.elapsed() < Duration::from_secs(60), "never focused");
+    let drawn_after_focus = |log: &str| {
+        log.split_once("\"FOCUSED\"").map_or(0, |(_, after)| {
+            after
+                .lines()
+                .filter(|l| l.contains("\"end_frame\"") && l.contains("\"projection\""))
+                .count()
+        })
+    };
+    while std::fs::read_to_string(&events).map_or(0, |s| drawn_after_focus(&s)) < 5 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "never focused and drawing"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
-    std::thread::sleep(Duration::from_millis(300));
     let killed = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()

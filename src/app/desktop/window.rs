@@ -46,7 +46,8 @@ pub struct DesktopOptions {
     pub capture_frame: u64,
     /// Close after this many frames (tests, recordings of the window).
     pub exit_after_frames: Option<u64>,
-    /// Write a JSON report at exit (frames, validation counts, final hand state).
+    /// Write a JSON report at exit (frames, validation counts, final hand state), and
+    /// rewrite it every 0.2 s while the window runs.
     pub report: Option<PathBuf>,
 }
 

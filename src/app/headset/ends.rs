@@ -45,7 +45,8 @@ impl Drop for Gfx {
 }
 
 /// What the frame loop holds between set-up and teardown. Fields drop in order: graphics,
-/// input, space and frame stream before the session they belong to.
+/// input, space and frame stream before the session they belong to, and the Vulkan device
+/// ([`Self::_device_owner`]) after the session (the runtime's swapchains live on it).
 pub(super) struct XrEnds {
     pub gfx: Gfx,
     pub input: XrInput,
@@ -70,6 +71,9 @@ pub(super) struct XrEnds {
     pub frame_in: InputFrame,
     /// This frame's located eyes (set when the frame is drawn).
     pub views: [xr::View; 2],
+    /// Keeps the Vulkan device alive until the XR session is gone: declared last, dropped
+    /// last.
+    pub _device_owner: GpuContext,
 }
 
 impl FrameEnds for XrEnds {

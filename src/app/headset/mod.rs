@@ -257,6 +257,7 @@ impl Headset {
             },
             frame_in: InputFrame::default(),
             views: [xr::View::default(); 2],
+            _device_owner: ctx,
         };
         Ok(Self {
             driver: FrameDriver::new(live, PanelLayout::Full),
