@@ -1,7 +1,9 @@
-//! graspxr command line. `anyhow` lives only here; library modules return typed errors.
+//! graspxr command line: argument parsing and dispatch. `anyhow` lives only here; the
+//! commands' wiring is in `graspxr::app` (`commands`, `run`) and returns typed errors.
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
+use graspxr::app::commands::shipped_scene;
 use graspxr::app::device_choice::{DeviceArg, DisplayArg};
 use std::path::PathBuf;
 
@@ -393,63 +395,14 @@ impl<E: clap::ValueEnum + Clone + Send + Sync + 'static> clap::builder::TypedVal
 }
 
 fn calibrate(args: CalibrateArgs) -> Result<()> {
-    use graspxr::app::calibrate;
-    let out = match args.out {
-        Some(o) => o,
-        None => calibrate::default_path().ok_or_else(|| {
-            anyhow::anyhow!(
-                "no $XDG_CONFIG_HOME or $HOME to put the calibration in; pass --out FILE"
-            )
-        })?,
-    };
-    if args.points < calibrate::MIN_PAIRS {
-        anyhow::bail!(
-            "--points {}: a calibration needs at least {} points",
-            args.points,
-            calibrate::MIN_PAIRS
-        );
-    }
-    let cal = match args.pairs {
-        Some(pairs) => calibrate::solve(&calibrate::read_pairs_csv(&pairs)?, &args.device)?,
-        None => {
-            // Live: the right controller through OpenXR is the reference, the haptic device
-            // is read at every frame; the trigger records a pair.
-            let system = graspxr::app::headset::probe(&[]).map_err(|e| {
-                anyhow::anyhow!(
-                    "live calibration needs the tracked controller: {e}; or record the pairs and pass --pairs FILE.csv"
-                )
-            })?;
-            eprintln!(
-                "graspxr calibrate: {} points with the right controller ({} on {})",
-                args.points, system.system_name, system.runtime_name
-            );
-            let mut tracked = graspxr::xr::tracked::XrTrackedController::open(system)?;
-            let opts = calibrate::CalibrateOptions {
-                device: args.device.clone(),
-                device_script: args.device_script.clone(),
-                points: args.points,
-                out: out.clone(),
-                progress: true,
-            };
-            let cal = calibrate::run_live(&opts, &mut tracked);
-            tracked.close();
-            cal?
-        }
-    };
-    cal.save(&out)?;
-    println!("{}", cal.report_line(&out));
-    if let Some(w) = cal.warning() {
-        eprintln!("{w}");
-    }
+    graspxr::app::commands::calibrate(graspxr::app::commands::CalibrateRequest {
+        pairs: args.pairs,
+        out: args.out,
+        points: args.points,
+        device: args.device,
+        device_script: args.device_script,
+    })?;
     Ok(())
-}
-
-fn take_scene(take: &std::path::Path, scene: Option<PathBuf>) -> Result<PathBuf> {
-    if let Some(s) = scene {
-        return Ok(s);
-    }
-    let t = graspxr::take::format::Take::open(take)?;
-    Ok(shipped_scene(&format!("{}.toml", t.header.scene)))
 }
 
 fn retarget(args: RetargetArgs) -> Result<()> {
@@ -466,69 +419,12 @@ fn retarget(args: RetargetArgs) -> Result<()> {
                 })
         })
         .collect::<Result<Vec<_>>>()?;
-    let scene = take_scene(&args.take, args.scene)?;
-    let r = graspxr::app::retarget::retarget(&args.take, &scene, &swaps, &args.out, args.dynamic)?;
-    println!(
-        "wrote {} ({} frames): compliant tips moved up to {:.2} mm, fingertip forces changed up to {:.3} N, objects moved up to {:.2} mm",
-        args.out.display(),
-        r.frames,
-        r.max_tip_change_mm,
-        r.max_force_change_n,
-        r.max_object_change_mm
-    );
+    graspxr::app::commands::retarget(&args.take, args.scene, &swaps, &args.out, args.dynamic)?;
     Ok(())
 }
 
 fn audio(args: AudioArgs) -> Result<()> {
-    let take = graspxr::take::format::Take::open(&args.take)?;
-    if take.truncated {
-        eprintln!(
-            "{}: the take ends in a damaged chunk; rendering the {} frames before it",
-            args.take.display(),
-            take.frames.len()
-        );
-    }
-    if args.play {
-        use graspxr::audio::{AudioParams, ContactAudio, playback};
-        let mut live = ContactAudio::live(AudioParams::default());
-        live.set_object_masses(&graspxr::app::demo::take_masses(&take));
-        eprintln!(
-            "playing {} ({:.1} s)",
-            args.take.display(),
-            take.duration_s()
-        );
-        if !playback::play_records(
-            &mut live,
-            &take.frames,
-            std::time::Duration::from_millis(300),
-        ) {
-            eprintln!("no sound output: nothing played");
-        }
-    }
-    let Some(out) = args.out else {
-        return Ok(());
-    };
-    let start = std::time::Instant::now();
-    let r = graspxr::app::demo::render_contact_audio(&take, args.rate)
-        .with_context(|| format!("rendering the audio of {}", args.take.display()))?;
-    let render_s = start.elapsed().as_secs_f64();
-    graspxr::audio::write_wav(&out, &r.samples, r.sample_rate)?;
-    let write_s = start.elapsed().as_secs_f64() - render_s;
-    println!(
-        "wrote {} ({:.2} s at {} Hz, {} clicks; rendered in {:.3} s, written in {:.3} s)",
-        out.display(),
-        r.duration_s(),
-        r.sample_rate,
-        r.clicks,
-        render_s,
-        write_s
-    );
-    for (i, f) in r.fingers.iter().enumerate() {
-        println!(
-            "  finger {i}: {} onsets (max impulse {:.2e} N·s), audible sliding {:.2} s (peak F_n·v_t {:.3} W)",
-            f.onsets, f.max_impulse_ns, f.sliding_s, f.peak_drive_w
-        );
-    }
+    graspxr::app::commands::audio(&args.take, args.out.as_deref(), args.play, args.rate)?;
     Ok(())
 }
 
@@ -543,80 +439,26 @@ fn parse_size(s: &str) -> Result<(u32, u32)> {
 }
 
 fn render(args: RenderArgs) -> Result<()> {
-    use graspxr::app::render_take;
-    let (width, height) = parse_size(&args.size)?;
+    let size = parse_size(&args.size)?;
     let camera: graspxr::render::Camera = args.camera.parse()?;
     let layers = graspxr::render::Layers::parse(&args.layers)
         .map_err(|e| anyhow::anyhow!("--layers: {e}"))?;
-    let take = graspxr::take::format::Take::open(&args.take)?;
-    let scene_path = args
-        .scene
-        .unwrap_or_else(|| shipped_scene(&format!("{}.toml", take.header.scene)));
-    let scene = graspxr::sim::Scene::load(&scene_path).with_context(|| {
-        format!(
-            "the take's scene `{}` (give it with --scene)",
-            take.header.scene
-        )
-    })?;
-    let world = graspxr::sim::World::new(&scene)?;
-    let opts = render_take::RenderOptions {
+    graspxr::app::commands::render(graspxr::app::commands::RenderRequest {
+        take: args.take,
+        scene: args.scene,
         out: args.out,
-        width,
-        height,
+        size,
         stereo: args.stereo,
         fps: args.fps,
         camera,
         layers,
-        progress: true,
-        max_frames: None,
-    };
-    let r = render_take::render_take(&take, &world, Some(&scene), &opts)?;
-    let validation = if r.validation.layer_enabled {
-        format!(
-            "validation: {} errors, {} warnings",
-            r.validation.errors, r.validation.warnings
-        )
-    } else {
-        "validation layer off".to_string()
-    };
-    println!(
-        "wrote {} frames to {} in {:.1} s on {} ({validation})",
-        r.frames,
-        r.dir.display(),
-        r.seconds,
-        r.device,
-    );
+    })?;
     Ok(())
 }
 
 fn replay(args: ReplayArgs) -> Result<()> {
-    let scene = take_scene(&args.take, args.scene)?;
-    let r = graspxr::app::retarget::replay(&args.take, &scene)?;
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&r)?);
-    } else {
-        println!(
-            "replayed {} frames of {}: max difference from the recording: compliant tips {:.4} mm, fingertip forces {:.4} N, objects {:.4} mm",
-            r.frames,
-            args.take.display(),
-            r.max_tip_change_mm,
-            r.max_force_change_n,
-            r.max_object_change_mm
-        );
-    }
+    graspxr::app::commands::replay(&args.take, args.scene, args.json)?;
     Ok(())
-}
-
-/// A shipped scene by file name: relative to the working directory, else to the source tree
-/// this binary was built from (so `graspxr demo` works from any folder of a clone).
-fn shipped_scene(file: &str) -> PathBuf {
-    let local = PathBuf::from("assets/scenes").join(file);
-    if local.exists() {
-        return local;
-    }
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("assets/scenes")
-        .join(file)
 }
 
 fn demo(args: DemoArgs) -> Result<()> {
@@ -639,93 +481,21 @@ fn demo(args: DemoArgs) -> Result<()> {
         haptics: !args.no_haptics,
         progress: true,
     };
-    eprintln!(
-        "demo: {} ({}), {} Hz",
-        opts.scene.display(),
-        if opts.realtime {
-            "real-time thread"
-        } else {
-            "offline"
-        },
-        opts.rate_hz
-    );
-    let (width, height) = parse_size(&args.render_size)?;
-    let scene_path = opts.scene.clone();
-    let frames_dir = opts.out.join("frames");
-    let mut report = demo::run(&opts)?;
-    if !args.no_render {
-        let scene = graspxr::sim::Scene::load(&scene_path)?;
-        let ropts = graspxr::app::render_take::RenderOptions {
-            out: frames_dir,
-            width,
-            height,
-            fps: args.render_fps,
-            progress: true,
-            ..Default::default()
-        };
-        graspxr::app::render_take::render_demo_frames(&mut report, &scene, &ropts)?;
-    }
-    print!("{}", graspxr::app::summary::human(&report.summary));
+    let size = parse_size(&args.render_size)?;
+    let frames = (!args.no_render).then_some((args.render_fps, size));
+    graspxr::app::commands::demo(&opts, frames)?;
     Ok(())
 }
 
 fn export(args: ExportArgs) -> Result<()> {
-    use graspxr::take::format::Take;
-    if args.glb.is_none() && args.csv.is_none() {
-        anyhow::bail!("nothing to export: give --glb OUT.glb and/or --csv OUT.csv");
-    }
-    let take = Take::open(&args.take)?;
-    if take.truncated {
-        eprintln!(
-            "{}: the take ends in a damaged chunk; exporting the {} frames before it",
-            args.take.display(),
-            take.frames.len()
-        );
-    }
-    if let Some(csv) = &args.csv {
-        let rows = graspxr::take::export_csv::export_csv(&take, csv, args.rate)?;
-        eprintln!("wrote {} ({rows} rows at {} Hz)", csv.display(), args.rate);
-    }
-    if let Some(glb) = &args.glb {
-        let scene_path = args
-            .scene
-            .unwrap_or_else(|| shipped_scene(&format!("{}.toml", take.header.scene)));
-        let scene =
-            graspxr::app::retarget::scene_for_take(&take, &scene_path).with_context(|| {
-                format!(
-                    "the take's scene `{}` (give it with --scene)",
-                    take.header.scene
-                )
-            })?;
-        let world = graspxr::sim::World::new(&scene)?;
-        let hand: graspxr::grasp::shape::Morphology = take
-            .header
-            .hand
-            .parse()
-            .map_err(|e| anyhow::anyhow!("{}: {e}", args.take.display()))?;
-        match &args.rig {
-            None => graspxr::app::demo::export_animation(&take, hand, &world, glb)?,
-            Some(rig_path) => {
-                let rig = graspxr::hand::HandRig::from_gltf(rig_path)?;
-                if rig.fingers.len() != hand.fingers() {
-                    anyhow::bail!(
-                        "{}: the rig has {} fingers but the take's {hand} hand has {}; record the take with a matching --hand",
-                        rig_path.display(),
-                        rig.fingers.len(),
-                        hand.fingers()
-                    );
-                }
-                graspxr::app::demo::export_animation_with_rig(
-                    &take,
-                    &rig,
-                    graspxr::hand::WristMode::Free,
-                    &world,
-                    glb,
-                )?
-            }
-        }
-        eprintln!("wrote {}", glb.display());
-    }
+    graspxr::app::commands::export(graspxr::app::commands::ExportRequest {
+        take: args.take,
+        glb: args.glb,
+        csv: args.csv,
+        rate_hz: args.rate,
+        scene: args.scene,
+        rig: args.rig,
+    })?;
     Ok(())
 }
 

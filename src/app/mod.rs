@@ -3,6 +3,7 @@
 //! [`device_choice`] and drives the window or the headset through one [`frame_driver`].
 
 pub mod calibrate;
+pub mod commands;
 pub mod demo;
 pub mod desktop;
 pub mod device_choice;
