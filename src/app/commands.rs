@@ -16,9 +16,14 @@ type BoxError = Box<dyn std::error::Error + Send + Sync>;
 /// Why a command failed: the module's own one-line error, or a usage error naming the fix.
 #[derive(Debug, thiserror::Error)]
 pub enum CommandError {
-    /// A step failed; `what` says which file or step, the source why.
-    #[error("{what}: {source}")]
-    In { what: String, source: BoxError },
+    /// A step failed; `what` says which file or step, the source why (shown after it by
+    /// the error chain, as `graspxr: what: why`).
+    #[error("{what}")]
+    In {
+        what: String,
+        #[source]
+        source: BoxError,
+    },
     #[error(transparent)]
     Failed(BoxError),
     /// Arguments that do not fit together; the message names the fix.
