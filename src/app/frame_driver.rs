@@ -196,3 +196,165 @@ impl FrameDriver {
         (actions, output)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::app::live::{LiveDevice, LiveOptions};
+    use crate::render::Material;
+    use crate::render::frame::{MeshId, SceneObject};
+    use crate::render::uniforms::Light;
+    use std::path::PathBuf;
+
+    /// Ends that record what the driver asked of them, with a scripted panel pointer.
+    struct Fake {
+        calls: Vec<&'static str>,
+        draw: bool,
+        events: Vec<egui::Event>,
+        actions: Vec<String>,
+        binding: SceneBinding,
+        drawn: Option<(usize, bool)>,
+    }
+
+    impl FrameEnds for Fake {
+        type Error = FrameError;
+        fn input(&mut self, _: &mut LiveSession, dt: f64) -> Result<(), FrameError> {
+            assert!((0.0..=0.1).contains(&dt));
+            self.calls.push("input");
+            Ok(())
+        }
+        fn observe(&mut self, _: &LiveSession) {
+            self.calls.push("observe");
+        }
+        fn panel_input(
+            &mut self,
+            _: &LiveSession,
+            _: f64,
+        ) -> Result<Option<egui::RawInput>, FrameError> {
+            self.calls.push("panel_input");
+            Ok(self.draw.then(|| egui::RawInput {
+                screen_rect: Some(egui::Rect::from_min_size(
+                    egui::Pos2::ZERO,
+                    egui::vec2(340.0, 480.0),
+                )),
+                events: std::mem::take(&mut self.events),
+                ..Default::default()
+            }))
+        }
+        fn on_action(&mut self, a: &UiAction) {
+            self.actions.push(format!("{a:?}"));
+        }
+        fn upload_panel_textures(
+            &mut self,
+            delta: &mut egui::TexturesDelta,
+        ) -> Result<Vec<egui::TextureId>, FrameError> {
+            self.calls.push("upload");
+            delta.set.drain();
+            Ok(delta.free.drain().collect())
+        }
+        fn binding(&self) -> &SceneBinding {
+            &self.binding
+        }
+        fn output(
+            &mut self,
+            _: &mut LiveSession,
+            frame: &FrameDesc,
+            _: PanelDrawing,
+        ) -> Result<(), FrameError> {
+            self.calls.push("output");
+            self.drawn = Some((frame.objects.len(), frame.hand.is_some()));
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_steps_run_in_order_and_a_panel_click_reaches_the_session() {
+        let takes = std::env::temp_dir().join(format!("graspxr-driver-{}", std::process::id()));
+        let session = LiveSession::start(&LiveOptions {
+            scene: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/lift-block.toml"),
+            hand: None,
+            device: LiveDevice::Scripted,
+            rate_hz: 500.0,
+            takes_dir: takes.clone(),
+            realtime_priority: false,
+            calibration: None,
+            workspace_scale: None,
+        })
+        .expect("the lift scene starts");
+        let objects = session.scene.objects.len() + 1;
+        let rig = Some(session.rig.clone());
+        let mut driver = FrameDriver::new(session, PanelLayout::Full);
+        let mut ends = Fake {
+            calls: Vec::new(),
+            draw: false,
+            events: Vec::new(),
+            actions: Vec::new(),
+            binding: SceneBinding {
+                objects: (0..objects)
+                    .map(|i| SceneObject {
+                        mesh: MeshId(i),
+                        material: Material::palette(i),
+                        mu_static: 0.5,
+                        casts_shadow: true,
+                    })
+                    .collect(),
+                rig,
+                proxy_radius: 0.005,
+                arrow_m_per_n: 0.01,
+                light: Light::default(),
+            },
+            drawn: None,
+        };
+        // Not drawn (a headset that is not visible): nothing after the panel's input.
+        assert!(!driver.frame(&mut ends).unwrap());
+        assert_eq!(ends.calls, ["input", "observe", "panel_input"]);
+        assert!(ends.drawn.is_none());
+
+        ends.draw = true;
+        ends.calls.clear();
+        assert!(driver.frame(&mut ends).unwrap());
+        assert_eq!(
+            ends.calls,
+            ["input", "observe", "panel_input", "upload", "output"]
+        );
+        let (drawn_objects, hand) = ends.drawn.expect("drawn");
+        assert!(
+            drawn_objects >= 2 && hand,
+            "{drawn_objects} objects, hand {hand}"
+        );
+        assert!(ends.actions.is_empty(), "{:?}", ends.actions);
+
+        // Press and release a tenth along the thumb's σ slider: a shape action, applied.
+        let [x0, y0, _, y1] = driver
+            .session
+            .model
+            .widget_rects
+            .iter()
+            .find(|(l, _)| l == "σ thumb")
+            .map(|(_, r)| *r)
+            .expect("the panel lists the σ thumb slider");
+        let at = egui::pos2(x0 + 10.0, (y0 + y1) / 2.0);
+        let button = |pressed| egui::Event::PointerButton {
+            pos: at,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: Default::default(),
+        };
+        for events in [
+            vec![egui::Event::PointerMoved(at)],
+            vec![button(true)],
+            vec![button(false)],
+            vec![],
+        ] {
+            ends.events = events;
+            driver.frame(&mut ends).unwrap();
+        }
+        assert!(
+            ends.actions.iter().any(|a| a.starts_with("SetShape")),
+            "{:?}",
+            ends.actions
+        );
+        driver.session.stop().unwrap();
+        let _ = std::fs::remove_dir_all(&takes);
+    }
+}
