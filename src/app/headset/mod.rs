@@ -33,7 +33,7 @@ mod report;
 
 use ends::{Gfx, XrEnds};
 use pointer::PanelPointer;
-pub use report::{EyeReport, HeadsetReport, LIST_CAP};
+pub use report::{ACTION_CAP, EyeReport, HeadsetReport, LIST_CAP};
 use report::{Observer, pose_array};
 
 use crate::app::device_choice::start_session;

@@ -2,8 +2,8 @@
 //! and tools, which judge a run by them together with the runtime's own log.
 //!
 //! While the session runs, an [`Observer`] watches each frame at a fixed cost: it counts,
-//! keeps frame indices and panel actions in lists reserved once and capped at
-//! [`LIST_CAP`], and keeps the newest eye views as they came; names, Debug strings and eye
+//! keeps frame indices and panel actions in lists reserved once and capped
+//! ([`LIST_CAP`], [`ACTION_CAP`]), and keeps the newest eye views as they came; names, Debug strings and eye
 //! records are made once, when the report is written. An hour in the headset costs the
 //! frame loop no more than a test's two seconds.
 
@@ -15,9 +15,11 @@ use crate::ui::UiAction;
 use crate::xr::Phase;
 use crate::xr::system::XrMessages;
 
-/// Most entries each list of the report keeps (contact frames, vibration frames, panel
-/// actions): minutes of frames, far more than any scripted test; the counts go on past it.
+/// Most frame indices each frame list of the report keeps (contact, vibration): minutes of
+/// frames, far more than any scripted test; the counts go on past it.
 pub const LIST_CAP: usize = 4096;
+/// Most panel actions the report lists (a slider drag is one per frame while it moves).
+pub const ACTION_CAP: usize = 512;
 
 /// What a headset run did (the report file's fields are a contract for tests and tools).
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -48,7 +50,7 @@ pub struct HeadsetReport {
     pub vibrations_stopped: u64,
     /// Highest rise of each object above its start, metres (the lift test).
     pub object_rise_m: Vec<(String, f64)>,
-    /// Panel actions carried out, in order (Debug form): the first [`LIST_CAP`], and how
+    /// Panel actions carried out, in order (Debug form): the first [`ACTION_CAP`], and how
     /// many there were in all.
     pub ui_actions: Vec<String>,
     pub ui_action_count: u64,
@@ -104,24 +106,26 @@ impl EyeReport {
     }
 }
 
-/// Up to [`LIST_CAP`] items, reserved up front (pushing never allocates), and the count of
-/// all pushed.
+/// Up to `cap` items, reserved up front (pushing never allocates), and the count of all
+/// pushed.
 #[derive(Clone, Debug)]
 pub(super) struct Capped<T> {
     items: Vec<T>,
+    cap: usize,
     total: u64,
 }
 
 impl<T> Capped<T> {
-    pub(super) fn new() -> Self {
+    pub(super) fn new(cap: usize) -> Self {
         Self {
-            items: Vec::with_capacity(LIST_CAP),
+            items: Vec::with_capacity(cap),
+            cap,
             total: 0,
         }
     }
 
     pub(super) fn push(&mut self, item: T) {
-        if self.items.len() < LIST_CAP {
+        if self.items.len() < self.cap {
             self.items.push(item);
         }
         self.total += 1;
@@ -146,7 +150,7 @@ pub(super) struct FrameList {
 impl FrameList {
     pub(super) fn new() -> Self {
         Self {
-            frames: Capped::new(),
+            frames: Capped::new(LIST_CAP),
             last: None,
         }
     }
@@ -180,7 +184,7 @@ impl Observer {
             states: Vec::new(),
             contact: FrameList::new(),
             vibration: FrameList::new(),
-            actions: Capped::new(),
+            actions: Capped::new(ACTION_CAP),
             rise_m: vec![0.0; start_heights.len()],
             start_heights,
             eyes: None,
