@@ -283,6 +283,9 @@ fn desktop_window_renders_and_answers_injected_mouse_and_panel_input() {
     xdotool(&display, &["mousedown", "1"]);
     let seen = frames_later(&rep, frames(&seen), 3);
     xdotool(&display, &["mouseup", "1"]);
+    // Frames drawn after the release, so egui has ended the slider's drag before the
+    // pointer leaves it (a release and a move in one frame would drag σ along).
+    let seen = frames_later(&rep, frames(&seen), 2);
     wait_report(&rep, "the slider click to reach the loop", |r| {
         r["theta_sigma"][0].as_f64().unwrap_or(0.0) > sigma0 + 0.5
     });
@@ -299,7 +302,12 @@ fn desktop_window_renders_and_answers_injected_mouse_and_panel_input() {
             t0.elapsed() < Duration::from_secs(60),
             "the window did not close"
         );
-        xdotool(&display, &["key", "Escape"]);
+        // The window may close between the check above and this key: then the key has
+        // nowhere to go, and the next check sees the exit.
+        let _ = Command::new("xdotool")
+            .args(["key", "Escape"])
+            .env("DISPLAY", &display)
+            .output();
         // Until the window has drawn frames after the key (it was handled), or it is gone.
         let before = frames(&seen);
         let t1 = Instant::now();
