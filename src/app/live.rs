@@ -423,7 +423,7 @@ impl LiveSession {
         let mut handle = runner::spawn(tick, config)?;
         let records = std::mem::replace(&mut handle.records, rtrb::RingBuffer::new(1).1);
         let relay = RecordRelay::spawn(records)?;
-        let rig = HandRig::procedural(hand);
+        let rig = HandRig::shipped(hand);
         let ik = IkSolver::new(&rig);
         let mut model = UiModel::new(hand, shape);
         model.samples = header

@@ -75,7 +75,7 @@ pub fn run(
     };
     let mut renderer = Renderer::new(&ctx, ropts).map_err(|e| e.to_string())?;
     let world = &tick.physics;
-    let binding = scene_binding(&mut renderer, world, Some(HandRig::procedural(hand)))
+    let binding = scene_binding(&mut renderer, world, Some(HandRig::shipped(hand)))
         .map_err(|e| e.to_string())?;
     let rig = binding.rig.as_ref().expect("rig");
     let out = &record.output;

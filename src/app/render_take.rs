@@ -105,6 +105,7 @@ pub fn scene_binding(
             material,
             mu_static: o.friction.static_mu,
             casts_shadow: i != crate::sim::GROUND_INDEX,
+            ground: i == crate::sim::GROUND_INDEX,
         });
     }
     if let Some(r) = &rig {
@@ -213,7 +214,7 @@ pub fn render_take(
         .map_err(|_| RenderTakeError::Hand(take.header.hand.clone()))?;
     let ctx = GpuContext::new(&ContextOptions::with_user_cache())?;
     let mut renderer = Renderer::new(&ctx, RendererOptions::default())?;
-    let mut binding = scene_binding(&mut renderer, world, Some(HandRig::procedural(hand)))?;
+    let mut binding = scene_binding(&mut renderer, world, Some(HandRig::shipped(hand)))?;
     if let Some(scene) = scene {
         apply_gltf_materials(&mut renderer, &mut binding, scene);
     }

@@ -101,8 +101,14 @@ fn limits(finger: usize, bone: usize) -> JointLimits {
     }
 }
 
-fn buffer_data(path: &Path, gltf: &gltf::Gltf) -> Result<Vec<Vec<u8>>, HandError> {
-    let name = path.display().to_string();
+/// The file's buffers: the GLB blob, base64 data URIs, or files next to it (`dir`; a skin
+/// read from memory has none and must be self-contained).
+fn buffer_data(
+    name: &str,
+    dir: Option<&Path>,
+    gltf: &gltf::Gltf,
+) -> Result<Vec<Vec<u8>>, HandError> {
+    let name = name.to_owned();
     let mut out = Vec::new();
     for buffer in gltf.document.buffers() {
         let data = match buffer.source() {
@@ -123,7 +129,15 @@ fn buffer_data(path: &Path, gltf: &gltf::Gltf) -> Result<Vec<Vec<u8>>, HandError
                             what: format!("buffer data URI: {e}"),
                         })?
                 } else {
-                    let file = path.parent().unwrap_or(Path::new(".")).join(uri);
+                    let Some(dir) = dir else {
+                        return Err(HandError::Invalid {
+                            path: name,
+                            what: format!(
+                                "buffer `{uri}` is an external file; an in-memory skin must be a self-contained GLB"
+                            ),
+                        });
+                    };
+                    let file = dir.join(uri);
                     std::fs::read(&file).map_err(|source| HandError::Io {
                         path: file.display().to_string(),
                         source,
@@ -147,19 +161,31 @@ impl HandRig {
     /// missing; malformed files never panic.
     pub fn from_gltf(path: &Path) -> Result<HandRig, HandError> {
         let name = path.display().to_string();
-        let invalid = |what: String| HandError::Invalid {
-            path: name.clone(),
-            what,
-        };
         let bytes = std::fs::read(path).map_err(|source| HandError::Io {
             path: name.clone(),
             source,
         })?;
-        let gltf = gltf::Gltf::from_slice(&bytes).map_err(|e| HandError::Parse {
+        Self::from_gltf_bytes(&bytes, &name, Some(path.parent().unwrap_or(Path::new("."))))
+    }
+
+    /// [`Self::from_gltf`] from bytes already in memory (a skin compiled into the binary,
+    /// [`super::shipped`]); `name` names it in errors, `dir` is where external buffers
+    /// would be (None: the file must be self-contained).
+    pub fn from_gltf_bytes(
+        bytes: &[u8],
+        name: &str,
+        dir: Option<&Path>,
+    ) -> Result<HandRig, HandError> {
+        let name = name.to_owned();
+        let invalid = |what: String| HandError::Invalid {
+            path: name.clone(),
+            what,
+        };
+        let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| HandError::Parse {
             path: name.clone(),
             msg: e.to_string(),
         })?;
-        let buffers = buffer_data(path, &gltf)?;
+        let buffers = buffer_data(&name, dir, &gltf)?;
         let get = |b: gltf::Buffer| buffers.get(b.index()).map(|d| d.as_slice());
         let doc = &gltf.document;
 

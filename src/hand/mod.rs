@@ -5,6 +5,8 @@ pub mod gltf_skin;
 pub mod ik;
 pub mod procedural;
 pub mod rig;
+pub mod shipped;
+mod smooth_skin;
 pub mod wrist_fit;
 
 pub use gltf_skin::HandError;

@@ -1,4 +1,6 @@
-//! Procedural rigs per [`Morphology`]: skeleton, limits, wrist offset and a capsule mesh.
+//! Procedural rigs per [`Morphology`]: skeleton, limits, wrist offset and a smooth skinned
+//! mesh (one swept tube per finger with weights blended across the joints, rounded palm:
+//! [`super::smooth_skin`]).
 //!
 //! Every rig is laid out in the grasper frame `g` (§4.1, eq 4) at its wrist offset, so the rest
 //! pose is already a half-open grasp: each finger is *aimed* at its θ_d reference tip (eq 5–7)
@@ -20,6 +22,7 @@
 use glam::{DMat3, DQuat, DVec3};
 
 use super::rig::{FingerChain, HandRig, Joint, JointLimits, SkinnedMesh, pose_to_mat4};
+use super::smooth_skin::{Limb, Slab, slab, sweep};
 use crate::grasp::shape::{Morphology, local_tip};
 use crate::math::Pose;
 
@@ -257,6 +260,17 @@ fn build(m: Morphology, wrist_offset: Pose, specs: &[FingerSpec]) -> HandRig {
         let mut names = spec.names.iter();
         let mut chain = Vec::new();
         let mut parent = 0;
+        // The finger's skin: one tube from the carpus (human) or the base through every
+        // joint to the end of the last bone (smooth_skin).
+        let mut limb = Limb {
+            points: Vec::new(),
+            joints: Vec::new(),
+            root: 0,
+            radii: Vec::new(),
+            side: base_rot * DVec3::X,
+            flatten: if m == Morphology::Human { 1.12 } else { 1.0 },
+            tip_dome: if m == Morphology::Human { 0.8 } else { 0.7 },
+        };
         if let Some(carpal) = spec.carpal {
             // Metacarpal: fixed, from the carpus toward the knuckle, flexion axis as the finger's.
             let z = (spec.base - carpal).normalize();
@@ -265,15 +279,9 @@ fn build(m: Morphology, wrist_offset: Pose, specs: &[FingerSpec]) -> HandRig {
             let w = Pose::from_frame(DMat3::from_cols(x, z.cross(x), z), carpal);
             let name = names.next().map_or("metacarpal", |s| s.as_str());
             parent = push(&mut joints, &mut world, name, 0, w, JointLimits::FIXED);
-            tube(
-                &mut mesh,
-                &world,
-                parent,
-                spec.base,
-                spec.radius * 1.1,
-                Some(0),
-                None,
-            );
+            limb.points.push(carpal);
+            limb.joints.push(parent);
+            limb.radii.push(spec.radius * 1.05);
         }
         let mut w = Pose::new(base_rot, spec.base);
         let n = spec.lengths.len();
@@ -281,25 +289,22 @@ fn build(m: Morphology, wrist_offset: Pose, specs: &[FingerSpec]) -> HandRig {
             let name = names.next().map_or("joint", |s| s.as_str());
             let j = push(&mut joints, &mut world, name, parent, w, spec.limits[k]);
             chain.push(j);
-            let end = w.transform_point(DVec3::new(0.0, 0.0, spec.lengths[k]));
-            let taper = 1.0 - 0.08 * k as f64;
-            tube(
-                &mut mesh,
-                &world,
-                j,
-                end,
-                spec.radius * taper,
-                Some(parent),
-                Some(j + 1),
-            );
+            limb.points.push(w.translation);
+            limb.joints.push(j);
+            limb.radii.push(spec.radius * (1.0 - 0.08 * k as f64));
             if k + 1 < n {
                 w = w.mul_pose(&Pose::new(
                     DQuat::from_rotation_x(spec.curl[k]),
                     DVec3::new(0.0, 0.0, spec.lengths[k]),
                 ));
+            } else {
+                limb.points
+                    .push(w.transform_point(DVec3::new(0.0, 0.0, spec.lengths[k])));
+                limb.radii.push(spec.radius * (1.0 - 0.08 * k as f64) * 0.9);
             }
             parent = j;
         }
+        sweep(&mut mesh, &limb);
         let tip_w = w.mul_pose(&Pose::new(pad_rot, pad_offset(spec)));
         let name = names.next().map_or("tip", |s| s.as_str());
         let tip = push(
@@ -354,115 +359,80 @@ fn push(
     joints.len() - 1
 }
 
-/// A closed 8-sided tube from joint `j` to `end` (W coordinates) with domed caps, skinned to
-/// `j` and blended 50/50 with `parent` at the start and `child` at the end, so the skin
-/// stays continuous across a bending joint.
-fn tube(
-    mesh: &mut SkinnedMesh,
-    world: &[Pose],
-    j: usize,
-    end: DVec3,
-    radius: f64,
-    parent: Option<usize>,
-    child: Option<usize>,
-) {
-    const SIDES: usize = 8;
-    const RINGS: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
-    let frame = world[j];
-    let a = frame.translation;
-    let axis = (end - a).normalize_or(frame.rotation * DVec3::Z);
-    let len = (end - a).length();
-    let x0 = frame.rotation * DVec3::X;
-    let bx = (x0 - axis * x0.dot(axis)).normalize_or(axis.any_orthonormal_vector());
-    let by = axis.cross(bx);
-    let weights = |t: f64| {
-        let wp = parent.map_or(0.0, |_| 0.5 * (1.0 - t / 0.25).max(0.0));
-        let wc = child.map_or(0.0, |_| 0.5 * ((t - 0.75) / 0.25).max(0.0));
-        let js = [j, parent.unwrap_or(0), child.unwrap_or(0), 0].map(|v| v as u16);
-        let ws = [1.0 - wp - wc, wp, wc, 0.0].map(|v| v as f32);
-        (js, ws)
-    };
-    let first = mesh.positions.len() as u32;
-    let mut push = |p: DVec3, n: DVec3, t: f64| {
-        let (js, ws) = weights(t);
-        mesh.positions.push(p.as_vec3().to_array());
-        mesh.normals.push(n.as_vec3().to_array());
-        mesh.joints.push(js);
-        mesh.weights.push(ws);
-    };
-    for &t in &RINGS {
-        let r = radius * (1.0 - 0.1 * t);
-        for s in 0..SIDES {
-            let ang = std::f64::consts::TAU * s as f64 / SIDES as f64;
-            let n = bx * ang.cos() + by * ang.sin();
-            push(a + axis * (t * len) + n * r, n, t);
-        }
-    }
-    push(a - axis * (0.6 * radius), -axis, 0.0);
-    push(end + axis * (0.6 * radius * 0.9), axis, 1.0);
-    let start_cap = first + (RINGS.len() * SIDES) as u32;
-    let end_cap = start_cap + 1;
-    let idx = |ring: usize, s: usize| first + (ring * SIDES + s % SIDES) as u32;
-    for ring in 0..RINGS.len() - 1 {
-        for s in 0..SIDES {
-            let (a0, a1, b0, b1) = (
-                idx(ring, s),
-                idx(ring, s + 1),
-                idx(ring + 1, s),
-                idx(ring + 1, s + 1),
-            );
-            mesh.indices.extend_from_slice(&[a0, a1, b1, a0, b1, b0]);
-        }
-    }
-    let last = RINGS.len() - 1;
-    for s in 0..SIDES {
-        mesh.indices
-            .extend_from_slice(&[start_cap, idx(0, s + 1), idx(0, s)]);
-        mesh.indices
-            .extend_from_slice(&[end_cap, idx(last, s), idx(last, s + 1)]);
-    }
-}
-
-/// The palm: a box (human, from the wrist to the knuckle row) or a disc-like box (robots),
-/// skinned to the wrist alone, which is what a palm is.
+/// The palm as rounded slabs skinned to the wrist (a palm is rigid): for the human hand a
+/// slab from the wrist to the knuckle row, the thenar pad under the thumb and a short wrist;
+/// for the robots a disc holding the finger bases and a wrist flange.
 fn palm(mesh: &mut SkinnedMesh, m: Morphology, specs: &[FingerSpec]) {
+    let axes = [DVec3::X, DVec3::Y, DVec3::Z];
     let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-    for s in specs {
+    for s in specs
+        .iter()
+        .filter(|s| m != Morphology::Human || s.carpal.is_some())
+    {
         lo = lo.min(s.base - DVec3::splat(s.radius));
         hi = hi.max(s.base + DVec3::splat(s.radius));
     }
-    let (lo, hi) = match m {
-        Morphology::Human => (
-            DVec3::new(lo.x, -0.012, -0.01),
-            DVec3::new(hi.x, 0.012, hi.z - 0.01),
-        ),
-        _ => (DVec3::new(lo.x, lo.y, -0.005), DVec3::new(hi.x, hi.y, 0.02)),
-    };
-    let first = mesh.positions.len() as u32;
-    for axis in 0..3 {
-        for sign in [-1.0f64, 1.0] {
-            let mut n = DVec3::ZERO;
-            n[axis] = sign;
-            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
-            let base = mesh.positions.len() as u32;
-            for (cu, cv) in [(0, 0), (1, 0), (1, 1), (0, 1)] {
-                let mut p = DVec3::ZERO;
-                p[axis] = if sign > 0.0 { hi[axis] } else { lo[axis] };
-                p[u] = if cu == 1 { hi[u] } else { lo[u] };
-                p[v] = if cv == 1 { hi[v] } else { lo[v] };
-                mesh.positions.push(p.as_vec3().to_array());
-                mesh.normals.push(n.as_vec3().to_array());
-                mesh.joints.push([0; 4]);
-                mesh.weights.push([1.0, 0.0, 0.0, 0.0]);
-            }
-            // (u, v, axis) is right-handed, so CCW in (u, v) faces +axis.
-            let quad = if sign > 0.0 {
-                [0, 1, 2, 0, 2, 3]
-            } else {
-                [0, 2, 1, 0, 3, 2]
-            };
-            mesh.indices.extend(quad.iter().map(|&q| base + q));
+    let slabs = match m {
+        Morphology::Human => {
+            // Knuckle row at hi.z less a radius: the finger tubes leave the rounded front.
+            let (z0, z1) = (-0.012, hi.z - 0.006);
+            let x_mid = 0.5 * (lo.x + hi.x);
+            vec![
+                Slab {
+                    centre: DVec3::new(x_mid, -0.002, 0.5 * (z0 + z1)),
+                    axes,
+                    half: [0.5 * (hi.x - lo.x), 0.0125, 0.5 * (z1 - z0)],
+                    e_section: 0.45,
+                    e_ends: 0.55,
+                    taper: 0.82,
+                    joint: 0,
+                },
+                // Thenar eminence: the ball of the thumb.
+                Slab {
+                    centre: DVec3::new(hi.x - 0.014, -0.008, 0.028),
+                    axes,
+                    half: [0.015, 0.011, 0.026],
+                    e_section: 0.9,
+                    e_ends: 0.8,
+                    taper: 1.0,
+                    joint: 0,
+                },
+                Slab {
+                    centre: DVec3::new(x_mid, -0.002, -0.018),
+                    axes,
+                    half: [0.026, 0.016, 0.026],
+                    e_section: 0.8,
+                    e_ends: 0.6,
+                    taper: 1.0,
+                    joint: 0,
+                },
+            ]
         }
+        _ => {
+            let r = 0.5 * (hi.x - lo.x).max(hi.y - lo.y);
+            vec![
+                Slab {
+                    centre: DVec3::new(0.0, 0.0, 0.008),
+                    axes,
+                    half: [r, r, 0.014],
+                    e_section: 1.0,
+                    e_ends: 0.3,
+                    taper: 1.0,
+                    joint: 0,
+                },
+                Slab {
+                    centre: DVec3::new(0.0, 0.0, -0.022),
+                    axes,
+                    half: [0.6 * r, 0.6 * r, 0.024],
+                    e_section: 1.0,
+                    e_ends: 0.25,
+                    taper: 1.0,
+                    joint: 0,
+                },
+            ]
+        }
+    };
+    for s in &slabs {
+        slab(mesh, s);
     }
-    debug_assert_eq!(mesh.positions.len() as u32 - first, 24);
 }

@@ -2,6 +2,7 @@
 //! (a `TickRecord`, the scene's meshes and materials, the rig and its IK'd pose), so the
 //! renderer never touches `sim` or `rt` internals (DESIGN §2).
 
+use super::environment::Environment;
 use super::material::Material;
 use super::uniforms::Light;
 use crate::hand::{HandPose, HandRig, IkSolver, WristMode};
@@ -170,6 +171,9 @@ pub struct SceneObject {
     /// Whether it is drawn into the shadow map. The ground, lowest of all, shadows nothing
     /// and would cost the shadow pass a full-map fill (half of a lavapipe frame).
     pub casts_shadow: bool,
+    /// The scene's ground (its top face is y = 0). With an [`Environment`] the table top
+    /// takes its place and it is not drawn.
+    pub ground: bool,
 }
 
 /// What stays fixed over a take: the objects' meshes and materials, the hand rig, and
@@ -274,6 +278,10 @@ pub struct FrameDesc {
     pub shadows: bool,
     /// Linear RGBA background.
     pub clear_colour: [f32; 4],
+    /// The room and table round the scene (the headset switches it on); `None` draws the
+    /// scene alone on the clear colour. [`Self::build`] keeps it as set: it is a property
+    /// of the view, not of the record.
+    pub environment: Option<Environment>,
 }
 
 impl FrameDesc {
@@ -499,6 +507,9 @@ impl FrameDesc {
         let (first_object, first_overlay) = (self.objects.len(), self.overlays.len());
         if layers.scene {
             for (i, o) in binding.objects.iter().enumerate().take(record.object_count) {
+                if o.ground && self.environment.is_some() {
+                    continue;
+                }
                 if offset.is_some() && i == crate::sim::GROUND_INDEX {
                     continue;
                 }

@@ -4,11 +4,13 @@
 //! 4× MSAA resolved into the target.
 //!
 //! One pass per file: [`shadow_pass`], [`scene_pass`] (lit metallic-roughness objects),
-//! [`hand_pass`] (GPU skinning), [`overlay_pass`]. [`frame::FrameDesc`] is built from
+//! [`hand_pass`] (GPU skinning), [`overlay_pass`], [`environment`] (the room and table the
+//! headset stands the scene in). [`frame::FrameDesc`] is built from
 //! snapshot data only, so nothing here reads `sim` or `rt` state.
 
 pub mod anaglyph_pass;
 pub mod camera;
+pub mod environment;
 pub mod frame;
 pub mod hand_pass;
 pub mod material;
@@ -21,6 +23,7 @@ pub mod shadow_pass;
 pub mod uniforms;
 
 pub use camera::{Camera, View};
+pub use environment::Environment;
 pub use frame::{FrameDesc, Layers, MeshId, OverlayKind, SceneBinding, SceneObject};
 pub use material::{Material, TextureId};
 pub use mesh::MeshData;

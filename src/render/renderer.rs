@@ -6,6 +6,7 @@
 //! That is what offscreen rendering, tests and the benchmark need; a window or XR loop
 //! that wants two frames in flight duplicates the per-frame buffers (noted for issue 5).
 
+use super::environment::{EnvironmentMeshes, EnvironmentPass};
 use super::frame::{FrameDesc, MAX_HANDS, MeshId};
 use super::hand_pass::HandPass;
 use super::material::TextureId;
@@ -35,6 +36,27 @@ pub(crate) struct GpuMesh {
 }
 
 impl GpuMesh {
+    /// Uploads a rigid mesh (device-local vertex and index buffers).
+    pub(crate) fn upload(ctx: &GpuContext, name: &str, mesh: &MeshData) -> Result<Self, GpuError> {
+        let vertices = Buffer::with_data(
+            ctx,
+            name,
+            &mesh.vertex_bytes(),
+            vk::BufferUsageFlags::VERTEX_BUFFER,
+        )?;
+        let indices = Buffer::with_data(
+            ctx,
+            name,
+            &mesh::index_bytes(&mesh.indices),
+            vk::BufferUsageFlags::INDEX_BUFFER,
+        )?;
+        Ok(Self {
+            vertices,
+            indices,
+            count: mesh.indices.len() as u32,
+        })
+    }
+
     pub(crate) fn draw(&self, rec: &mut Recorder) {
         rec.bind_vertex_buffer(&self.vertices);
         rec.bind_index_buffer(&self.indices);
@@ -105,6 +127,7 @@ struct MainPass {
     scene: ScenePass,
     hand: HandPass,
     overlays: OverlayPass,
+    environment: EnvironmentPass,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -150,6 +173,7 @@ pub struct Renderer {
     meshes: Vec<GpuMesh>,
     primitives: [MeshId; 3],
     skin: Option<GpuMesh>,
+    environment: EnvironmentMeshes,
     main: Option<MainPass>,
     frame: Frame,
     scratch: Vec<u8>,
@@ -240,6 +264,7 @@ impl Renderer {
             meshes: Vec::new(),
             primitives: [MeshId(0); 3],
             skin: None,
+            environment: EnvironmentMeshes::new(ctx)?,
             main: None,
             frame: Frame::new(ctx)?,
             scratch: Vec::with_capacity(FRAME_BYTES),
@@ -263,23 +288,7 @@ impl Renderer {
         if mesh.indices.is_empty() {
             return Err(RenderError::Invalid("empty mesh".into()));
         }
-        let vertices = Buffer::with_data(
-            &self.ctx,
-            "mesh vertices",
-            &mesh.vertex_bytes(),
-            vk::BufferUsageFlags::VERTEX_BUFFER,
-        )?;
-        let indices = Buffer::with_data(
-            &self.ctx,
-            "mesh indices",
-            &mesh::index_bytes(&mesh.indices),
-            vk::BufferUsageFlags::INDEX_BUFFER,
-        )?;
-        self.meshes.push(GpuMesh {
-            vertices,
-            indices,
-            count: mesh.indices.len() as u32,
-        });
+        self.meshes.push(GpuMesh::upload(&self.ctx, "mesh", mesh)?);
         Ok(MeshId(self.meshes.len() - 1))
     }
 
@@ -398,16 +407,17 @@ impl Renderer {
             DEPTH_FORMAT,
             vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
         )?;
-        let (scene, hand, overlays) = match &mut self.main {
+        let (scene, hand, overlays, environment) = match &mut self.main {
             Some(m) if m.format == format => {
                 // Same formats: keep the pipelines, resize the attachments.
                 let old = self.main.take().expect("checked");
-                (old.scene, old.hand, old.overlays)
+                (old.scene, old.hand, old.overlays, old.environment)
             }
             _ => (
                 ScenePass::new(&self.ctx, &self.layout, &format)?,
                 HandPass::new(&self.ctx, &self.layout, &format)?,
                 OverlayPass::new(&self.ctx, &self.layout, &format)?,
+                EnvironmentPass::new(&self.ctx, &self.layout, &format)?,
             ),
         };
         self.main = Some(MainPass {
@@ -419,6 +429,7 @@ impl Renderer {
             scene,
             hand,
             overlays,
+            environment,
         });
         Ok(())
     }
@@ -571,11 +582,17 @@ impl Renderer {
                 resolve: depth.map(|d| d.view),
             },
         );
-        // Opaque first (scene, hands, overlays), then the translucent hands (ghost), then the
-        // translucent overlays, all blended over the opaque depth without writing it.
+        // Opaque first (scene, hands, overlays, then the environment, so the depth test
+        // rejects the room behind them before it is shaded), then the translucent hands
+        // (ghost), then the translucent overlays, all blended over the opaque depth without
+        // writing it.
         main.scene.record(&mut rec, &dc, frame);
         main.hand.record(&mut rec, &dc, frame, false);
         main.overlays.record(&mut rec, &dc, frame, false);
+        if let Some(env) = &frame.environment {
+            main.environment
+                .record(&mut rec, &dc, &self.environment, env);
+        }
         main.hand.record(&mut rec, &dc, frame, true);
         main.overlays.record(&mut rec, &dc, frame, true);
         rec.end_rendering();
