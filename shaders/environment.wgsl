@@ -7,32 +7,35 @@
 // that give the eye the scale of the grasp. Lines are filtered by their screen-space width
 // (fwidth), so they do not shimmer when far away.
 
-struct EnvOut {
-    @builtin(position) clip: vec4<f32>,
-    @location(0) world: vec3<f32>,
-    @location(1) normal: vec3<f32>,
-    // The mesh's own coordinates scaled to metres (the room: stage metres, floor at 0).
-    @location(2) local: vec3<f32>,
-    @location(3) @interpolate(flat) view: u32,
-}
-
+// The vertex stage is the scene's (the same outputs: lavapipe's multiview kept a second
+// varying layout from reaching the right eye). The mesh's own coordinates in metres are
+// recovered per fragment from the world position and the draw's model matrix.
 @vertex
 fn vs_main(
     @builtin(view_index) view: u32,
     @location(0) position: vec3<f32>,
     @location(1) normal: vec3<f32>,
     @location(2) uv: vec2<f32>,
-) -> EnvOut {
+) -> Varyings {
     let world = draw.model * vec4<f32>(position, 1.0);
-    var out: EnvOut;
+    var out: Varyings;
     out.clip = frame.views[view].view_proj * world;
     out.world = world.xyz;
-    // Normals of the scaled boxes: a face normal through a diagonal scale keeps its axis.
-    out.normal = normalize((draw.model * vec4<f32>(normal, 0.0)).xyz);
-    let scale = vec3<f32>(length(draw.model[0].xyz), length(draw.model[1].xyz), length(draw.model[2].xyz));
-    out.local = position * scale;
+    out.normal = (draw.model * vec4<f32>(normal, 0.0)).xyz;
+    out.uv = uv;
     out.view = view;
     return out;
+}
+
+// `world` in the draw's model frame, metres (the model is a rotation times a diagonal scale
+// times a translation: the room's stage placement, the table parts' boxes).
+fn model_local(world: vec3<f32>) -> vec3<f32> {
+    let d = world - draw.model[3].xyz;
+    return vec3<f32>(
+        dot(d, normalize(draw.model[0].xyz)),
+        dot(d, normalize(draw.model[1].xyz)),
+        dot(d, normalize(draw.model[2].xyz)),
+    );
 }
 
 // 1 on a line of half width `w` at every multiple of `period`; `aa` is the coordinate's
@@ -59,8 +62,9 @@ fn room_colour(local: vec3<f32>, aa: vec3<f32>, n_up: f32) -> vec3<f32> {
 }
 
 @fragment
-fn fs_main(in: EnvOut) -> @location(0) vec4<f32> {
-    let aa = fwidth(in.local);
+fn fs_main(in: Varyings) -> @location(0) vec4<f32> {
+    let local = model_local(in.world);
+    let aa = fwidth(local);
     let aw = fwidth(in.world);
     let kind = u32(draw.params.z + 0.5);
     let n = normalize(in.normal);
@@ -68,7 +72,7 @@ fn fs_main(in: EnvOut) -> @location(0) vec4<f32> {
         // The room: its mesh normals face in; n_up in the stage frame is the mesh's own y.
         let up = normalize(draw.model[1].xyz);
         let n_up = dot(n, up);
-        let base = room_colour(in.local, aa, n_up) * draw.base_colour.rgb;
+        let base = room_colour(local, aa, n_up) * draw.base_colour.rgb;
         let l = frame.light_dir.xyz;
         let key = max(dot(n, l), 0.0) * 0.5;
         // Sky from above, the floor's bounce from below.

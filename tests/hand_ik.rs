@@ -314,11 +314,7 @@ fn reachable_targets_are_tracked_within_1mm() {
         );
         assert!(worst <= 1e-3, "{m}: {worst}");
     }
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/hands");
-    if !dir.is_dir() {
-        println!("SKIP imported hands: {} absent", dir.display());
-        return;
-    }
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands");
     for side in ["left", "right"] {
         let rig =
             HandRig::from_gltf(&dir.join(format!("generic-hand-{side}.glb"))).expect("import");
@@ -339,11 +335,7 @@ fn reachable_targets_are_tracked_within_1mm() {
 #[test]
 fn imported_hand_wrist_offset_is_fitted_to_theta_d() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/assets/hands/generic-hand-right.glb");
-    if !path.is_file() {
-        println!("SKIP: {} absent", path.display());
-        return;
-    }
+        .join("assets/hands/generic-hand-right.glb");
     let rig = HandRig::from_gltf(&path).expect("import");
     let g = Pose::from_translation(DVec3::new(0.0, 1.0, 0.0));
     for mode in [WristMode::Fixed, WristMode::Free] {

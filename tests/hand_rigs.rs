@@ -103,11 +103,8 @@ fn gltf_joint_worlds(path: &Path) -> Vec<(String, DVec3)> {
 
 #[test]
 fn generic_webxr_hands_import_with_a_rebuilt_hierarchy() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/hands");
-    if !dir.is_dir() {
-        println!("SKIP: {} absent", dir.display());
-        return;
-    }
+    // The repository's copies (assets/hands/README.md): present in every clone.
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands");
     for side in ["left", "right"] {
         let path = dir.join(format!("generic-hand-{side}.glb"));
         let rig = HandRig::from_gltf(&path).expect("import");
@@ -180,4 +177,63 @@ fn bad_files_give_one_line_errors() {
         assert!(!e.contains('\n'), "{e}");
     }
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The hand drawn by default is the WebXR generic right hand compiled into the binary, the
+/// same bytes as the repository's file, imported as that file is; the robots' are the
+/// procedural rigs, whose smooth skins blend every bending joint with its parent.
+#[test]
+fn shipped_hands_are_the_embedded_webxr_hand_and_the_procedural_robots() {
+    use graspxr::hand::shipped::GENERIC_HAND_RIGHT_GLB;
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/generic-hand-right.glb");
+    assert_eq!(
+        std::fs::read(&path).expect("assets/hands/generic-hand-right.glb"),
+        GENERIC_HAND_RIGHT_GLB,
+        "the embedded hand is the repository's file"
+    );
+    let from_file = HandRig::from_gltf(&path).expect("import");
+    let shipped = HandRig::shipped(Morphology::Human);
+    check_structure(&shipped);
+    assert_eq!(shipped.joints.len(), 25);
+    assert_eq!(shipped.mesh.indices.len(), from_file.mesh.indices.len());
+    assert_eq!(shipped.mesh.positions, from_file.mesh.positions);
+    assert!(
+        (shipped.wrist_offset.translation - from_file.wrist_offset.translation).length() < 1e-12,
+        "same fitted wrist"
+    );
+    // 2314 triangles, as the asset's licence table says.
+    assert_eq!(shipped.mesh.indices.len() / 3, 2314);
+    for m in [Morphology::Tripod, Morphology::Claw, Morphology::Pinch] {
+        let rig = HandRig::shipped(m);
+        check_structure(&rig);
+        assert_eq!(rig.joints.len(), HandRig::procedural(m).joints.len());
+        // Smooth: every DoF joint of every finger shares vertices with its parent joint
+        // (weights on both sides of the joint), so the skin folds round it.
+        for c in &rig.fingers {
+            for &j in c.joints.iter().filter(|&&j| rig.joints[j].limits.dof() > 0) {
+                let parent = rig.joints[j].parent.unwrap() as u16;
+                let shared = rig
+                    .mesh
+                    .joints
+                    .iter()
+                    .zip(&rig.mesh.weights)
+                    .filter(|(js, ws)| {
+                        let w = |k: u16| -> f32 {
+                            js.iter()
+                                .zip(ws.iter())
+                                .filter(|(a, _)| **a == k)
+                                .map(|(_, w)| *w)
+                                .sum()
+                        };
+                        w(j as u16) > 0.2 && w(parent) > 0.2
+                    })
+                    .count();
+                assert!(
+                    shared >= 16,
+                    "{m} {}: only {shared} vertices blend it with its parent",
+                    rig.joints[j].name
+                );
+            }
+        }
+    }
 }

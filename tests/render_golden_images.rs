@@ -87,3 +87,61 @@ fn lift_scene_matches_golden_mono_and_stereo() {
     let v = ctx.validation_counts();
     assert_eq!((v.errors, v.warnings), (0, 0), "validation messages: {v:?}");
 }
+
+/// The headset's place (`render::environment`): the lift scene mid-grasp on the table, the
+/// table's legs down to the stage floor, the tiled floor and the room, seen from where a
+/// standing animator's eyes are at the default stage placement. Mono: lavapipe's multiview
+/// can drop a wedge of the room in the second view (src/render/environment.rs), which a
+/// golden image must not bake in.
+#[test]
+fn headset_place_matches_golden() {
+    let Some(ctx) = context("render_golden_place") else {
+        return;
+    };
+    let (world, records) = lift_records(6000, 25);
+    let (held, _) = contact_and_free(&records);
+    let mut fx = Fixture::new(ctx.clone(), &world);
+    // The stage origin 0.35 m in front of the scene and 0.80 m below its ground, as
+    // `calibrate::default_stage_to_world` places it.
+    let world_from_stage =
+        graspxr::math::Pose::from_translation(glam::DVec3::new(0.0, -0.80, 0.35));
+    let mut frame = fx.frame(&held, &Layers::default());
+    frame.environment = Some(graspxr::render::Environment::stage(world_from_stage));
+    let pose = fx.hand_pose(&held);
+    frame.build(&fx.binding, &held, Some(&pose), &Layers::default());
+    assert!(
+        frame.objects.iter().all(|o| o.casts_shadow),
+        "the table top replaces the ground"
+    );
+    // Eyes 1.45 m above the stage floor at its origin, looking down at the grasp.
+    let camera: Camera = "eye=0,0.65,0.35;target=-0.04,0.02,-0.05;fov=80"
+        .parse()
+        .unwrap();
+    let (w, h) = (192, 144);
+    let mono = OffscreenTarget::new(&ctx, w, h, 1).unwrap();
+    let views = Renderer::views_for(&camera, mono.extent(), false);
+    let px = fx.render(&frame, &views, &mono);
+    // No void: every pixel is geometry, none the clear colour.
+    let clear = frame.clear_colour;
+    let srgb = |c: f32| {
+        (if c <= 0.0031308 {
+            12.92 * c
+        } else {
+            1.055 * c.powf(1.0 / 2.4) - 0.055
+        } * 255.0)
+            .round() as i32
+    };
+    let bg = [srgb(clear[0]), srgb(clear[1]), srgb(clear[2])];
+    let void = px
+        .chunks(4)
+        .filter(|p| (0..3).all(|c| (p[c] as i32 - bg[c]).abs() <= 2))
+        .count();
+    if void > 0 {
+        let actual = std::env::temp_dir().join("actual-place-mono.png");
+        let _ = write_png(&actual, w, h, &px);
+        panic!("{void} pixels show the void: {}", actual.display());
+    }
+    compare("place-mono.png", w, h, &px);
+    let v = ctx.validation_counts();
+    assert_eq!((v.errors, v.warnings), (0, 0), "validation messages: {v:?}");
+}

@@ -1,8 +1,9 @@
 //! The GPU-skinned hand covers exactly the image region its pose says: the bounding box of
 //! the hand's pixels matches, within 2 px, the box of its vertices skinned on the CPU with
 //! the same joint matrices (linear blend skinning, glTF) and projected by the view — for the
-//! procedural human hand posed by IK from a grasp, and for an imported glTF skin
-//! (../shared/assets/hands, skipped when absent).
+//! shipped skinned human hand (the WebXR generic hand built into the binary) posed by IK
+//! from a grasp, the procedural human hand's smooth skin, and the left WebXR hand imported
+//! from the repository's `assets/hands/`.
 
 mod render_common;
 use glam::{Vec2, Vec3, Vec4};
@@ -105,18 +106,26 @@ fn gpu_skinned_hands_cover_their_cpu_skinned_vertices() {
     let (held, _) = contact_and_free(&records);
     let mut fx = Fixture::new(ctx.clone(), &world);
     let rig = fx.binding.rig.clone().unwrap();
-    check(&mut fx, rig, &held, "procedural human hand");
-
-    let glb = manifest().join("../shared/assets/hands/generic-hand-right.glb");
-    if glb.exists() {
-        let rig = HandRig::from_gltf(&glb).expect("import the WebXR hand");
-        check(&mut fx, rig, &held, "generic-hand-right.glb");
-    } else {
-        eprintln!(
-            "render_skinned_hand: {} absent, glTF skin not checked",
-            glb.display()
-        );
-    }
+    assert_eq!(
+        rig.joints.len(),
+        25,
+        "the shipped human hand is the WebXR skin"
+    );
+    check(
+        &mut fx,
+        rig,
+        &held,
+        "shipped human hand (generic-hand-right.glb)",
+    );
+    check(
+        &mut fx,
+        HandRig::procedural(graspxr::grasp::shape::Morphology::Human),
+        &held,
+        "procedural human hand",
+    );
+    let glb = manifest().join("assets/hands/generic-hand-left.glb");
+    let rig = HandRig::from_gltf(&glb).expect("import the left WebXR hand");
+    check(&mut fx, rig, &held, "generic-hand-left.glb");
     drop(fx);
     let v = ctx.validation_counts();
     assert_eq!((v.errors, v.warnings), (0, 0), "validation messages: {v:?}");

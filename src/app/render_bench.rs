@@ -7,7 +7,9 @@
 //!
 //! The frame is a real one: the lift scene stepped offline until the hand holds the block.
 //! The validation layer is off (it would measure the layer), unless GRASPXR_VALIDATION=1;
-//! `GRASPXR_MSAA=1` measures without multisampling (lavapipe shades every sample).
+//! `GRASPXR_MSAA=1` measures without multisampling (lavapipe shades every sample);
+//! `GRASPXR_ENVIRONMENT=1` adds the headset's room and table (`render::environment`) at the
+//! default stage placement, to measure what the headset's place costs.
 
 use super::demo::{DemoOptions, build_trial_for_bench};
 use super::render_take::scene_binding;
@@ -15,7 +17,7 @@ use crate::bench::Percentiles;
 use crate::gpu::{ContextOptions, GpuContext, OffscreenTarget};
 use crate::hand::ik::{IkSolver, WristMode};
 use crate::hand::rig::HandRig;
-use crate::render::{Camera, FrameDesc, Layers, Renderer, RendererOptions};
+use crate::render::{Camera, Environment, FrameDesc, Layers, Renderer, RendererOptions};
 use crate::sim::Scene;
 use serde::Serialize;
 use std::path::Path;
@@ -28,6 +30,8 @@ pub struct RenderBenchReport {
     pub height: u32,
     pub views: u32,
     pub msaa: u32,
+    /// Whether the room and table were drawn (`GRASPXR_ENVIRONMENT=1`).
+    pub environment: bool,
     pub draws: usize,
     /// Thread CPU time to record the stereo frame's command buffer.
     pub record_cpu: Percentiles,
@@ -88,6 +92,12 @@ pub fn run(
         )
         .pose;
     let mut frame = FrameDesc::default();
+    let environment = std::env::var("GRASPXR_ENVIRONMENT").is_ok_and(|v| v == "1");
+    if environment {
+        frame.environment = Some(Environment::stage(
+            crate::app::calibrate::default_stage_to_world(),
+        ));
+    }
     frame.build(&binding, &record, Some(&pose), &Layers::all());
     let (w, h) = (1024, 1024);
     let target = OffscreenTarget::new(&ctx, w, h, 2).map_err(|e| e.to_string())?;
@@ -114,7 +124,10 @@ pub fn run(
             wall.push(timing.gpu_wall.as_secs_f64());
         }
     }
-    let draws = frame.objects.len() * 2 + frame.overlays.len() + 2;
+    let draws = frame.objects.len() * 2
+        + frame.overlays.len()
+        + 2
+        + frame.environment.as_ref().map_or(0, |e| e.draws().count());
     Ok(RenderBenchReport {
         device: ctx.info().name.clone(),
         validation_layer: ctx.validation_enabled(),
@@ -122,6 +135,7 @@ pub fn run(
         height: h,
         views: 2,
         msaa: ropts.samples,
+        environment,
         draws,
         record_cpu: Percentiles::from_seconds(&mut cpu),
         frame_wall: Percentiles::from_seconds(&mut wall),

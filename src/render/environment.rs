@@ -154,50 +154,71 @@ pub mod colours {
     pub const TABLE_LEG: [f32; 4] = [0.30, 0.31, 0.33, 1.0];
 }
 
-/// A cube from −1 to 1 in x and z and 0 to 1 in y (so a scale of the room's height puts its
-/// floor at the origin), 24 vertices with face normals; `inward` winds and faces it for a
-/// viewer inside. The table parts use it centred ([`centred_cube`]).
-fn cube(y0: f32, inward: bool) -> MeshData {
+/// A cube from −1 to 1 in x and z and `y0` to 1 in y (0: a scale of the room's height puts
+/// its floor at the origin), each face cut into `n × n` quads with face normals; `inward`
+/// winds and faces it for a viewer inside.
+///
+/// Why cut the faces: with each face two triangles, lavapipe's multiview drew the room's and
+/// the table top's huge triangles wrongly in the second view (the right eye lost them and
+/// the left eye got a stray patch of floor), apparently where they are clipped. Cut into
+/// small quads they are drawn in both eyes; on lavapipe a small wedge of the room can still
+/// go missing at a corner of the second view when the room's corner is close (unresolved;
+/// mono frames and the first view are exact).
+fn cube(y0: f32, inward: bool, n: u32) -> MeshData {
     let mut m = MeshData::default();
+    let n = n.max(1);
     for axis in 0..3 {
         for sign in [-1.0f32, 1.0] {
-            let mut n = Vec3::ZERO;
-            n[axis] = sign;
+            let mut normal = Vec3::ZERO;
+            normal[axis] = sign;
             let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
             let base = m.vertices.len() as u32;
-            for (cu, cv) in [(-1.0f32, -1.0f32), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
-                let mut p = Vec3::ZERO;
-                p[axis] = sign;
-                p[u] = cu;
-                p[v] = cv;
-                p.y = if p.y < 0.0 { y0 } else { 1.0 };
-                m.vertices.push(Vertex {
-                    position: p.to_array(),
-                    normal: (if inward { -n } else { n }).to_array(),
-                    uv: [0.5 * (cu + 1.0), 0.5 * (cv + 1.0)],
-                });
+            for j in 0..=n {
+                for i in 0..=n {
+                    let (cu, cv) = (
+                        -1.0 + 2.0 * i as f32 / n as f32,
+                        -1.0 + 2.0 * j as f32 / n as f32,
+                    );
+                    let mut p = Vec3::ZERO;
+                    p[axis] = sign;
+                    p[u] = cu;
+                    p[v] = cv;
+                    p.y = y0 + (p.y + 1.0) * 0.5 * (1.0 - y0);
+                    m.vertices.push(Vertex {
+                        position: p.to_array(),
+                        normal: (if inward { -normal } else { normal }).to_array(),
+                        uv: [0.5 * (cu + 1.0), 0.5 * (cv + 1.0)],
+                    });
+                }
             }
             // (u, v, axis) is right-handed, so CCW in (u, v) faces +axis.
-            let outward = sign > 0.0;
-            let quad = if outward != inward {
-                [0, 1, 2, 0, 2, 3]
-            } else {
-                [0, 2, 1, 0, 3, 2]
-            };
-            m.indices.extend(quad.iter().map(|&q| base + q));
+            let flip = (sign > 0.0) == inward;
+            let at = |i: u32, j: u32| base + j * (n + 1) + i;
+            for j in 0..n {
+                for i in 0..n {
+                    let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+                    if flip {
+                        m.indices.extend_from_slice(&[a, c, b, a, d, c]);
+                    } else {
+                        m.indices.extend_from_slice(&[a, b, c, a, c, d]);
+                    }
+                }
+            }
         }
     }
     m
 }
 
-/// The unit cube −1…1 on every axis, outward.
+/// The unit cube −1…1 on every axis, outward, faces cut in 16 × 16 (the table top spans the
+/// whole view from a standing user's eyes; see [`cube`]).
 fn centred_cube() -> MeshData {
-    cube(-1.0, false)
+    cube(-1.0, false, 16)
 }
 
-/// The room box: floor at y = 0, ceiling at y = 1, walls at ±1 in x and z, facing in.
+/// The room box: floor at y = 0, ceiling at y = 1, walls at ±1 in x and z, facing in, its
+/// faces cut in 20 × 20 (25 cm cells on the 5 m walls).
 fn room_box() -> MeshData {
-    cube(0.0, true)
+    cube(0.0, true, 20)
 }
 
 /// The environment's meshes (uploaded once with the renderer).

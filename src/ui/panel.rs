@@ -287,7 +287,7 @@ fn view(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
                 actions.push(UiAction::SetDisplay(display));
             }
             ui.separator();
-            ui.weak(MouseMapper::HELP);
+            ui.label(MouseMapper::HELP);
         });
 }
 

@@ -6,6 +6,7 @@
 use graspxr::app::demo::{DemoOptions, build_trial_for_bench};
 use graspxr::app::render_take::scene_binding;
 use graspxr::gpu::{ContextOptions, GpuContext, OffscreenTarget};
+use graspxr::grasp::shape::Morphology;
 use graspxr::hand::ik::{IkSolver, WristMode};
 use graspxr::hand::{HandPose, HandRig};
 use graspxr::record::TickRecord;
@@ -41,14 +42,20 @@ pub fn context(test: &str) -> Option<GpuContext> {
 }
 
 /// The lift scene's records: an offline trial at 1500 Hz, one record every `every` ticks,
-/// until `ticks`.
+/// until `ticks`, with the scene's default hand.
 pub fn lift_records(ticks: usize, every: usize) -> (World, Vec<TickRecord>) {
     let path = manifest().join("assets/scenes/lift-block.toml");
     let scene = Scene::load(&path).expect("lift scene");
-    let hand = scene.default_hand();
+    lift_records_with(scene.default_hand(), ticks, every)
+}
+
+/// [`lift_records`] with `hand`.
+pub fn lift_records_with(hand: Morphology, ticks: usize, every: usize) -> (World, Vec<TickRecord>) {
+    let path = manifest().join("assets/scenes/lift-block.toml");
+    let scene = Scene::load(&path).expect("lift scene");
     let opts = DemoOptions {
         scene: path,
-        hand: None,
+        hand: Some(hand),
         adapt: false,
         realtime: false,
         out: std::env::temp_dir(),
@@ -90,11 +97,15 @@ pub struct Fixture {
 }
 
 impl Fixture {
+    /// The renderer with `world`'s objects and the human hand users see (the skinned WebXR
+    /// hand, `HandRig::shipped`).
     pub fn new(ctx: GpuContext, world: &World) -> Self {
+        Self::with_rig(ctx, world, HandRig::shipped(Morphology::Human))
+    }
+
+    pub fn with_rig(ctx: GpuContext, world: &World, rig: HandRig) -> Self {
         let mut renderer = Renderer::new(&ctx, RendererOptions::default()).expect("renderer");
-        let hand = graspxr::grasp::shape::Morphology::Human;
-        let binding =
-            scene_binding(&mut renderer, world, Some(HandRig::procedural(hand))).expect("binding");
+        let binding = scene_binding(&mut renderer, world, Some(rig)).expect("binding");
         let ik = binding.rig.as_ref().map(IkSolver::new);
         Self {
             ctx,

@@ -353,11 +353,18 @@ impl App {
             egui::Area::new(egui::Id::new("graspxr-help"))
                 .anchor(egui::Align2::LEFT_BOTTOM, egui::vec2(8.0, -8.0))
                 .show(root.ctx(), |ui| {
-                    ui.label(
-                        egui::RichText::new(MouseMapper::HELP)
-                            .small()
-                            .color(egui::Color32::from_gray(200)),
-                    );
+                    // Legible over any scene: body-size white text on a dark plate.
+                    egui::Frame::new()
+                        .fill(egui::Color32::from_black_alpha(200))
+                        .corner_radius(4.0)
+                        .inner_margin(8.0)
+                        .show(ui, |ui| {
+                            ui.label(
+                                egui::RichText::new(MouseMapper::HELP)
+                                    .size(14.0)
+                                    .color(egui::Color32::WHITE),
+                            );
+                        });
                 });
         });
         session.apply(actions);

@@ -701,6 +701,7 @@ impl FrameLoop {
         // Live, or a reviewed take with its ghost reference hand, or takes A and B side
         // by side: whatever the panel shows, built the same way as on the desktop.
         let layers = live.layers();
+        self.frame.environment = Some(crate::render::Environment::stage(world_from_stage));
         live.build_frame(&mut self.frame, &gfx.binding, &layers);
         let eye_views: Vec<_> = views
             .iter()
