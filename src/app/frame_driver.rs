@@ -102,6 +102,12 @@ pub struct FrameDriver {
 }
 
 impl FrameDriver {
+    /// Draws `environment` (the headset's room and table) around the scene in every frame
+    /// from now on; the window shows the scene alone.
+    pub fn set_environment(&mut self, environment: Option<crate::render::Environment>) {
+        self.frame.environment = environment;
+    }
+
     pub fn new(session: LiveSession, layout: PanelLayout) -> Self {
         let audio = session.contact_audio();
         Self {
@@ -182,11 +188,18 @@ impl FrameDriver {
                 egui::Area::new(egui::Id::new("graspxr-help"))
                     .anchor(egui::Align2::LEFT_BOTTOM, egui::vec2(8.0, -8.0))
                     .show(root.ctx(), |ui| {
-                        ui.label(
-                            egui::RichText::new(help)
-                                .small()
-                                .color(egui::Color32::from_gray(200)),
-                        );
+                        // Legible over any scene: body-size white text on a dark plate.
+                        egui::Frame::new()
+                            .fill(egui::Color32::from_black_alpha(200))
+                            .corner_radius(4.0)
+                            .inner_margin(8.0)
+                            .show(ui, |ui| {
+                                ui.label(
+                                    egui::RichText::new(help)
+                                        .size(14.0)
+                                        .color(egui::Color32::WHITE),
+                                );
+                            });
                     });
             }
             PanelLayout::Full => {

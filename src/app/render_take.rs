@@ -260,7 +260,7 @@ pub fn render_take(
         .map_err(|_| RenderTakeError::Hand(take.header.hand.clone()))?;
     let ctx = GpuContext::new(&ContextOptions::with_user_cache())?;
     let mut renderer = Renderer::new(&ctx, RendererOptions::default())?;
-    let mut binding = scene_binding(&mut renderer, world, Some(HandRig::procedural(hand)))?;
+    let mut binding = scene_binding(&mut renderer, world, Some(HandRig::shipped(hand)))?;
     if let Some(scene) = scene {
         apply_gltf_materials(&mut renderer, &mut binding, scene);
     }

@@ -2,6 +2,7 @@
 //! (a `TickRecord`, the scene's meshes and materials, the rig and its IK'd pose), so the
 //! renderer never touches `sim` or `rt` internals (DESIGN §2).
 
+use super::environment::Environment;
 use super::material::Material;
 use super::uniforms::Light;
 use crate::hand::{HandPose, HandRig, IkSolver, WristMode};
@@ -172,7 +173,8 @@ pub struct SceneObject {
     pub casts_shadow: bool,
     /// The scene's ground (its top face is y = 0). Whoever builds the binding says which
     /// object it is, since the renderer never reads the simulation: both takes of an A/B
-    /// comparison share it, so take B leaves it out.
+    /// comparison share it, so take B leaves it out; with an [`Environment`] the table top
+    /// takes its place and it is not drawn.
     pub ground: bool,
 }
 
@@ -278,6 +280,10 @@ pub struct FrameDesc {
     pub shadows: bool,
     /// Linear RGBA background.
     pub clear_colour: [f32; 4],
+    /// The room and table round the scene (the headset switches it on); `None` draws the
+    /// scene alone on the clear colour. [`Self::build`] keeps it as set: it is a property
+    /// of the view, not of the record.
+    pub environment: Option<Environment>,
 }
 
 impl FrameDesc {
@@ -503,7 +509,7 @@ impl FrameDesc {
         let (first_object, first_overlay) = (self.objects.len(), self.overlays.len());
         if layers.scene {
             for (i, o) in binding.objects.iter().enumerate().take(record.object_count) {
-                if offset.is_some() && o.ground {
+                if o.ground && (offset.is_some() || self.environment.is_some()) {
                     continue;
                 }
                 self.objects.push(ObjectDraw {

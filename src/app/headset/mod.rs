@@ -264,8 +264,14 @@ impl Headset {
             views: [xr::View::default(); 2],
             _device_owner: ctx,
         };
+        // The headset gives the scene a place: a table of real size on the stage floor, in a
+        // room (render::environment), so the user has scale and presence.
+        let mut driver = FrameDriver::new(live, PanelLayout::Full);
+        driver.set_environment(Some(crate::render::Environment::stage(
+            opts.world_from_stage,
+        )));
         Ok(Self {
-            driver: FrameDriver::new(live, PanelLayout::Full),
+            driver,
             ends,
             system,
             events: xr::EventDataBuffer::new(),

@@ -200,7 +200,7 @@ impl LiveSession {
         let (rt, records) = LoopClient::connect(runner::spawn(tick, config)?);
         let recording = Recording::spawn(records, opts.takes_dir.clone(), header.clone())
             .map_err(|e| part("recorder thread", &e))?;
-        let rig = HandRig::procedural(hand);
+        let rig = HandRig::shipped(hand);
         let ik = IkSolver::new(&rig);
         let mut model = UiModel::new(hand, shape);
         model.samples = header
