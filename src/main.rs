@@ -1,7 +1,7 @@
 //! graspxr command line: argument parsing and dispatch. `anyhow` lives only here; the
 //! commands' wiring is in `graspxr::app` (`commands`, `run`) and returns typed errors.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use graspxr::app::commands::shipped_scene;
 use graspxr::app::device_choice::{DeviceArg, DisplayArg};
@@ -507,89 +507,15 @@ fn export(args: ExportArgs) -> Result<()> {
 }
 
 fn bench(args: BenchArgs) -> Result<()> {
-    use graspxr::bench;
-    if args.render {
-        let (rec, gpu) = if args.quick { (100, 10) } else { (1000, 60) };
-        let r = graspxr::app::render_bench::run(&shipped_scene("lift-block.toml"), rec, gpu)
-            .map_err(|e| anyhow::anyhow!("bench --render: {e}"))?;
-        if args.json {
-            println!("{}", serde_json::to_string_pretty(&r)?);
-        } else {
-            println!(
-                "render on {} ({}x{} x{} views, {}x MSAA, {} draws, validation {}): record CPU p50 {:.1} / p99 {:.1} µs; frame (submit → readback) p50 {:.2} / p99 {:.2} ms",
-                r.device,
-                r.width,
-                r.height,
-                r.views,
-                r.msaa,
-                r.draws,
-                if r.validation_layer { "on" } else { "off" },
-                r.record_cpu.p50_us,
-                r.record_cpu.p99_us,
-                r.frame_wall.p50_us / 1e3,
-                r.frame_wall.p99_us / 1e3
-            );
-        }
-        return Ok(());
-    }
-    if args.loop_ {
-        let opts = graspxr::app::demo::DemoOptions {
-            scene: shipped_scene("lift-block.toml"),
-            hand: None,
-            adapt: false,
-            realtime: true,
-            out: PathBuf::from("out/bench-loop"),
-            rate_hz: args.rate,
-            haptics: true,
-            progress: false,
-        };
-        let seconds = if args.quick {
-            args.seconds.min(2.0)
-        } else {
-            args.seconds.min(60.0)
-        };
-        let report = graspxr::app::loop_bench::run(&opts, seconds)?;
-        if args.json {
-            println!("{}", serde_json::to_string_pretty(&report)?);
-        } else {
-            println!(
-                "loop at {} Hz for {} s: achieved {:.1} Hz, jitter p50 {:.1} / p99 {:.1} / p99.9 {:.1} µs, tick CPU p50 {:.1} / p99 {:.1} µs, overruns {}, priority {}",
-                report.rate_hz,
-                report.seconds,
-                report.achieved_rate_hz,
-                report.jitter_wall.p50_us,
-                report.jitter_wall.p99_us,
-                report.jitter_wall.p999_us,
-                report.tick_cpu.p50_us,
-                report.tick_cpu.p99_us,
-                report.overruns,
-                report.priority
-            );
-        }
-        return Ok(());
-    }
-    let seconds = if args.quick {
-        args.seconds.min(2.0)
-    } else {
-        args.seconds
-    };
-    if !(seconds > 0.0 && seconds.is_finite()) {
-        anyhow::bail!("--seconds must be a positive number of seconds, got {seconds}");
-    }
-    let report = if let Some(path) = &args.mesh {
-        let (mut mesh, _) = graspxr::geom::load::load_mesh_with(path, true)
-            .with_context(|| format!("cannot benchmark {}", path.display()))?;
-        mesh.fit_to_size(0.08);
-        let name = path.display().to_string();
-        let case = bench::bench_proxy(&name, mesh, seconds)?;
-        bench::Report::mesh_only(case)
-    } else {
-        bench::run_all(seconds, args.quick, !args.json)?
-    };
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
-    } else {
-        print!("{}", report.table());
-    }
+    let text = graspxr::app::commands::bench(&graspxr::app::commands::BenchRequest {
+        json: args.json,
+        mesh: args.mesh,
+        seconds: args.seconds,
+        quick: args.quick,
+        loop_: args.loop_,
+        rate_hz: args.rate,
+        render: args.render,
+    })?;
+    print!("{text}");
     Ok(())
 }

@@ -1,7 +1,8 @@
 //! The offline commands, wired from their parsed arguments: what each opens (take, scene,
 //! world, devices), which app function it runs, and the lines it prints. `main.rs` parses
-//! and dispatches; `graspxr run` lives in [`super::run`], `bench` in [`crate::bench`] and
-//! its app-level cases.
+//! and dispatches; `graspxr run` lives in [`super::run`]. `bench` picks its case here: the
+//! kernels in [`crate::bench`], the loop and the renderer in [`super::loop_bench`] and
+//! [`super::render_bench`].
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -51,6 +52,7 @@ failed_from!(
     crate::sim::SimError,
     crate::sim::scene::SceneError,
     crate::xr::XrError,
+    crate::bench::BenchError,
 );
 
 /// Adds what was being done to an error.
@@ -412,4 +414,113 @@ pub fn export(req: ExportRequest) -> Result<(), CommandError> {
         eprintln!("wrote {}", glb.display());
     }
     Ok(())
+}
+
+/// `graspxr bench`: which case, how long, and how to print it.
+pub struct BenchRequest {
+    pub json: bool,
+    /// Only the proxy case, on this mesh (scaled to fit 8 cm).
+    pub mesh: Option<PathBuf>,
+    pub seconds: f64,
+    pub quick: bool,
+    /// The real real-time thread with the scripted operator (`--loop`).
+    pub loop_: bool,
+    pub rate_hz: f64,
+    /// Render command recording and GPU frame times (`--render`).
+    pub render: bool,
+}
+
+/// Runs the requested benchmark and returns what to print (JSON or a human summary).
+pub fn bench(req: &BenchRequest) -> Result<String, CommandError> {
+    if req.render {
+        let (rec, gpu) = if req.quick { (100, 10) } else { (1000, 60) };
+        let r = super::render_bench::run(&shipped_scene("lift-block.toml"), rec, gpu)
+            .map_err(|e| CommandError::Usage(format!("bench --render: {e}")))?;
+        return Ok(if req.json {
+            pretty(&r)?
+        } else {
+            format!(
+                "render on {} ({}x{} x{} views, {}x MSAA, {} draws, validation {}): record CPU p50 {:.1} / p99 {:.1} µs; frame (submit → readback) p50 {:.2} / p99 {:.2} ms\n",
+                r.device,
+                r.width,
+                r.height,
+                r.views,
+                r.msaa,
+                r.draws,
+                if r.validation_layer { "on" } else { "off" },
+                r.record_cpu.p50_us,
+                r.record_cpu.p99_us,
+                r.frame_wall.p50_us / 1e3,
+                r.frame_wall.p99_us / 1e3
+            )
+        });
+    }
+    if req.loop_ {
+        let opts = demo::DemoOptions {
+            scene: shipped_scene("lift-block.toml"),
+            hand: None,
+            adapt: false,
+            realtime: true,
+            out: PathBuf::from("out/bench-loop"),
+            rate_hz: req.rate_hz,
+            haptics: true,
+            progress: false,
+        };
+        let seconds = if req.quick {
+            req.seconds.min(2.0)
+        } else {
+            req.seconds.min(60.0)
+        };
+        let report = super::loop_bench::run(&opts, seconds)?;
+        return Ok(if req.json {
+            pretty(&report)?
+        } else {
+            format!(
+                "loop at {} Hz for {} s: achieved {:.1} Hz, jitter p50 {:.1} / p99 {:.1} / p99.9 {:.1} µs, tick CPU p50 {:.1} / p99 {:.1} µs, overruns {}, priority {}\n",
+                report.rate_hz,
+                report.seconds,
+                report.achieved_rate_hz,
+                report.jitter_wall.p50_us,
+                report.jitter_wall.p99_us,
+                report.jitter_wall.p999_us,
+                report.tick_cpu.p50_us,
+                report.tick_cpu.p99_us,
+                report.overruns,
+                report.priority
+            )
+        });
+    }
+    let seconds = if req.quick {
+        req.seconds.min(2.0)
+    } else {
+        req.seconds
+    };
+    if !(seconds > 0.0 && seconds.is_finite()) {
+        return Err(CommandError::Usage(format!(
+            "--seconds must be a positive number of seconds, got {seconds}"
+        )));
+    }
+    let report = if let Some(path) = &req.mesh {
+        let (mut mesh, _) = crate::geom::load::load_mesh_with(path, true)
+            .in_(|| format!("cannot benchmark {}", path.display()))?;
+        mesh.fit_to_size(0.08);
+        let name = path.display().to_string();
+        let case = crate::bench::bench_proxy(&name, mesh, seconds)?;
+        crate::bench::Report::mesh_only(case)
+    } else {
+        crate::bench::run_all(seconds, req.quick, !req.json)?
+    };
+    Ok(if req.json {
+        pretty(&report)?
+    } else {
+        report.table()
+    })
+}
+
+/// Pretty JSON with a trailing newline, as the commands print it.
+fn pretty(value: &impl serde::Serialize) -> Result<String, CommandError> {
+    let mut s =
+        serde_json::to_string_pretty(value).map_err(|e| CommandError::Failed(Box::new(e)))?;
+    s.push('\n');
+    Ok(s)
 }
