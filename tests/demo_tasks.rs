@@ -119,15 +119,10 @@ fn human_and_tripod_lift_and_hold_the_100g_and_300g_blocks() {
     }
 }
 
-/// The shared WebXR hand skin animates a recorded human take: its exported GLB validates and
+/// The WebXR hand skin shipped in assets/hands animates a recorded human take: its exported GLB validates and
 /// its fingertips follow the compliant tips (free wrist: the skin's proportions are not θ_d's).
 fn imported_skin_animates_the_take(take: &Take, out: &Path) {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/hands/generic-hand-right.glb");
-    if !path.is_file() {
-        println!("SKIP imported skin: {} absent", path.display());
-        return;
-    }
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/generic-hand-right.glb");
     let rig = graspxr::hand::HandRig::from_gltf(&path).expect("import");
     let scene = Scene::load(&scenes().join("lift-block.toml")).unwrap();
     let world = graspxr::sim::World::new(&scene).unwrap();
