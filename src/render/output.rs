@@ -23,7 +23,12 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()
         path: path.display().to_string(),
         why: e.to_string(),
     };
-    let file = std::fs::File::create(path).map_err(|e| io(&e))?;
+    // Written beside the target and renamed over it, so whoever waits for the file (a test,
+    // a script watching `--capture`) never reads half a PNG.
+    let mut part = path.as_os_str().to_owned();
+    part.push(".part");
+    let part = std::path::PathBuf::from(part);
+    let file = std::fs::File::create(&part).map_err(|e| io(&e))?;
     let mut enc = png::Encoder::new(std::io::BufWriter::new(file), width, height);
     enc.set_color(png::ColorType::Rgba);
     enc.set_depth(png::BitDepth::Eight);
@@ -32,7 +37,8 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()
     enc.set_compression(png::Compression::Fast);
     let mut w = enc.write_header().map_err(|e| io(&e))?;
     w.write_image_data(rgba).map_err(|e| io(&e))?;
-    w.finish().map_err(|e| io(&e))
+    w.finish().map_err(|e| io(&e))?;
+    std::fs::rename(&part, path).map_err(|e| io(&e))
 }
 
 /// Reads an RGBA8 PNG (goldens in tests).
