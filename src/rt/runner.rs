@@ -193,6 +193,9 @@ pub fn spawn<P: Physics + 'static>(
             // start-up channel) may allocate, the loop may not. The channel ends are dropped
             // after counting stops; the handle still holds the other ends, so those drops
             // free nothing here.
+            // Contact queries between penetrating convex shapes reuse a per-thread EPA
+            // (vendor/parry3d-f64/VENDORED.md): set it up here, where allocating is fine.
+            rapier3d_f64::parry::query::epa::reserve_thread_scratch();
             alloc_count::set_counting(true);
             let heap0 = alloc_count::thread_counts();
             let (stats, dropped, waiting, heap) = rt_loop(&mut tick, config, &mut channels, heap0);
