@@ -176,6 +176,12 @@ pub fn spawn<P: Physics + 'static>(
     let (commands, cmd_rx) = rtrb::RingBuffer::new(64);
     let (retire_tx, retired) = rtrb::RingBuffer::new(64);
     let (prio_tx, prio_rx) = std::sync::mpsc::channel();
+    // The first tick runs here, before the real-time thread exists: rapier's first step
+    // builds its broad-phase tree, islands and solver buffers (about a hundred heap
+    // operations, once). It is the same tick the loop would have run first (same device
+    // reading, same dt), so the simulation is the one the loop alone would produce; the
+    // loop publishes its record first and counts it (see `rt_loop`).
+    let first = *tick.step(1.0 / config.rate_hz);
     let join = std::thread::Builder::new()
         .name("graspxr-rt".into())
         .spawn(move || {
@@ -198,7 +204,8 @@ pub fn spawn<P: Physics + 'static>(
             rapier3d_f64::parry::query::epa::reserve_thread_scratch();
             alloc_count::set_counting(true);
             let heap0 = alloc_count::thread_counts();
-            let (stats, dropped, waiting, heap) = rt_loop(&mut tick, config, &mut channels, heap0);
+            let (stats, dropped, waiting, heap) =
+                rt_loop(&mut tick, config, &mut channels, first, heap0);
             alloc_count::set_counting(false);
             LoopEnd {
                 tick,
@@ -302,10 +309,13 @@ struct LoopChannels {
 type LoopResult = (LoopStats, u64, Option<Command>, Option<AllocCounts>);
 
 /// The loop. Everything it touches was made before it started; see the module docs.
+/// `first` is the record of the tick [`spawn`] ran before starting the thread: published
+/// and counted as the loop's first tick (its timing is not in the loop's histograms).
 fn rt_loop<P: Physics>(
     tick: &mut Tick<P>,
     config: RtConfig,
     channels: &mut LoopChannels,
+    first: TickRecord,
     heap0: Option<AllocCounts>,
 ) -> LoopResult {
     let LoopChannels {
@@ -334,6 +344,17 @@ fn rt_loop<P: Physics>(
     let mut last_start: Option<Instant> = None;
     // A model swap waiting for room in the retire ring; commands behind it stay queued.
     let mut waiting: Option<Command> = None;
+    stats.ticks = 1;
+    snap_in.write(first);
+    if rec_tx.push(first).is_err() {
+        dropped += 1;
+    }
+    if config.stop_when_device_finishes && tick.device().finished() {
+        tick.stall();
+        let h = heap();
+        stats_in.write(stats.summary(h));
+        return (stats, dropped, waiting, h);
+    }
     loop {
         loop {
             let cmd = match waiting.take() {

@@ -30,6 +30,10 @@ use rapier3d_f64::prelude::{
 };
 use std::sync::Arc;
 
+/// Contact points a rapier manifold holds at most for graspxr's shapes (a box face clipped
+/// against another gives up to 8), reserved per pair up front.
+const CONTACTS_PER_MANIFOLD: usize = 16;
+
 /// What the rest of the program knows about one object. Index order is the scene's:
 /// index 0 is the ground ([`super::GROUND_INDEX`]), then the file's objects in order.
 #[derive(Clone, Debug)]
@@ -155,7 +159,30 @@ impl World {
             world.colliders.push(handles);
             world.initial.push(pose);
         }
+        world.reserve_contact_buffers();
         Ok(world)
+    }
+
+    /// Gives rapier room, at build, for every contact pair the scene's colliders can form,
+    /// so the real-time tick never grows a buffer when objects meet or part (lift-off,
+    /// placing; vendor/rapier3d-f64/VENDORED.md). Bounded by the scene: colliders of
+    /// different bodies, not both fixed. Changes nothing rapier computes.
+    fn reserve_contact_buffers(&mut self) {
+        let movable: Vec<(usize, bool)> = self
+            .colliders
+            .iter()
+            .zip(&self.objects)
+            .map(|(c, o)| (c.len(), o.body == BodyKind::Dynamic))
+            .collect();
+        let mut pairs = 0;
+        for (i, &(ni, di)) in movable.iter().enumerate() {
+            for &(nj, dj) in &movable[i + 1..] {
+                if di || dj {
+                    pairs += ni * nj;
+                }
+            }
+        }
+        self.physics.reserve(pairs, CONTACTS_PER_MANIFOLD);
     }
 
     /// The geometry the world was built over (shared with whoever else draws or touches it).
