@@ -1,6 +1,7 @@
 //! The real-time thread never touches the heap, counted by the crate's counting allocator
 //! on the real thread (`rt::alloc_count`; the thread marks itself when its loop starts):
-//! the whole lift task from the first tick to the device's end, a burst of NaN readings, a
+//! the whole lift task from the first tick to the device's end (and every shipped scene's
+//! whole task, counted offline the same way), a burst of NaN readings, a
 //! device fault and its recovery, an empty replay, and model swaps against a full retire
 //! ring (which must also stay bounded and lose no model).
 
@@ -14,6 +15,7 @@ use graspxr::grasp::grasper::FingertipInput;
 use graspxr::grasp::pipeline::{Pipeline, PipelineConfig};
 use graspxr::grasp::shape::Morphology;
 use graspxr::math::Pose;
+use graspxr::rt::alloc_count;
 use graspxr::rt::alloc_count::{AllocCounts, RtAllocCounter};
 use graspxr::rt::runner::{self, Command, RtConfig, RtFinished, RtHandle};
 use graspxr::rt::tick::{Physics, StaticScene, Tick, TickConfig};
@@ -80,14 +82,12 @@ fn small_tick(device: Box<dyn HapticDevice>) -> Tick<StaticScene> {
     Tick::new(pipeline, physics, device, TickConfig::default()).unwrap()
 }
 
-// Fails today, on rapier/parry alone (nothing of graspxr's allocates): rapier's first step
-// (~70 operations: broad-phase insertion, islands, solver buffers), first-occurrence buffer
-// growth at lift-off and placing, and parry's `manifold.points.clone()` each time a
-// cuboid–cuboid manifold is rebuilt (contact_manifolds_cuboid_cuboid.rs:81). Run it with
-// `cargo test --test rt_heap -- --ignored`; `rt::alloc_count::trace_to_stderr` prints the
-// backtrace of each operation.
+// The whole task, on the real thread: rapier and parry are patched not to touch the heap
+// while a scene is simulated (vendor/*/VENDORED.md), `sim::World` reserves their contact
+// buffers at build, and `runner::spawn` runs the first tick (rapier's first step builds its
+// broad phase, islands and solver buffers) before the thread starts.
+// `rt::alloc_count::trace_to_stderr` prints the backtrace of any operation that comes back.
 #[test]
-#[ignore = "rapier/parry still allocate on the real-time thread; see the comment above"]
 fn the_whole_lift_task_runs_on_the_real_time_thread_without_touching_the_heap() {
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/lift-block.toml");
@@ -134,6 +134,96 @@ fn the_whole_lift_task_runs_on_the_real_time_thread_without_touching_the_heap() 
     assert_eq!(last.output.fingers_in_contact(), 0, "released at the end");
     assert_eq!(done.stats.ticks, last.tick);
     assert_no_heap(done.heap, "lift task");
+}
+
+/// Scene files shipped in assets/scenes, by name.
+fn shipped_scenes() -> Vec<String> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes");
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| {
+            let path = e.unwrap().path();
+            if path.extension()? != "toml" {
+                return None;
+            }
+            path.file_stem()?.to_str().map(str::to_owned)
+        })
+        .collect();
+    names.sort();
+    names
+}
+
+/// Scenes whose compound pieces still allocate a few times per task, when one of their
+/// sub-shapes starts or stops touching the table (parry's composite-vs-shape manifolds drop
+/// a leaf's manifold when it leaves and make a new one when it comes back; see
+/// vendor/parry3d-f64/VENDORED.md).
+const COMPOUND_SCENES: [&str; 2] = ["chess-pawn", "hourglass"];
+
+/// The heap operations of scene `name`'s whole task with its default hand, counted as the
+/// real-time thread counts them: offline, in simulated time at the demo's 1500 Hz (the same
+/// ticks the loop runs; offline and real-thread counts matched exactly), the first tick
+/// uncounted as `runner::spawn` runs it before the thread starts, and this thread's EPA
+/// reserved as the loop thread reserves its own. Also returns the ticks run.
+fn whole_task_heap(name: &str) -> (AllocCounts, u64) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/scenes")
+        .join(format!("{name}.toml"));
+    let scene = graspxr::sim::Scene::load(&path).unwrap();
+    let opts = DemoOptions {
+        scene: path.clone(),
+        hand: None,
+        adapt: false,
+        realtime: true,
+        out: std::env::temp_dir(),
+        rate_hz: 1500.0,
+        haptics: true,
+        progress: false,
+    };
+    let mut tick = build_trial_for_bench(&scene, scene.default_hand(), &opts).unwrap();
+    rapier3d_f64::parry::query::epa::reserve_thread_scratch();
+    let dt = 1.0 / opts.rate_hz;
+    tick.step(dt);
+    let (ticks, heap) =
+        alloc_count::measure(|| runner::run_offline(&mut tick, dt, 10_000_000, |_| {}));
+    assert!(
+        tick.device().finished(),
+        "{name}: the task's script ran to its end"
+    );
+    (
+        heap.expect("the counting allocator is installed"),
+        ticks + 1,
+    )
+}
+
+#[test]
+fn every_shipped_scene_s_whole_task_touches_no_heap() {
+    let scenes = shipped_scenes();
+    assert!(scenes.len() >= 6, "the shipped scenes: {scenes:?}");
+    for name in scenes
+        .iter()
+        .filter(|n| !COMPOUND_SCENES.contains(&n.as_str()))
+    {
+        let (heap, ticks) = whole_task_heap(name);
+        assert!(ticks > 1000, "{name}: the whole task ({ticks} ticks)");
+        assert_eq!(
+            heap,
+            AllocCounts::default(),
+            "{name}: heap operations in its task"
+        );
+    }
+}
+
+#[test]
+#[ignore = "the chess pawn and the hourglass still allocate a few times per task: see COMPOUND_SCENES"]
+fn the_compound_scenes_whole_tasks_touch_no_heap() {
+    for name in COMPOUND_SCENES {
+        let (heap, _) = whole_task_heap(name);
+        assert_eq!(
+            heap,
+            AllocCounts::default(),
+            "{name}: heap operations in its task"
+        );
+    }
 }
 
 /// A device that reads NaN for ticks `nan`, faults (disconnected) for ticks `fault`, and is
