@@ -153,12 +153,6 @@ fn shipped_scenes() -> Vec<String> {
     names
 }
 
-/// Scenes whose compound pieces still allocate a few times per task, when one of their
-/// sub-shapes starts or stops touching the table (parry's composite-vs-shape manifolds drop
-/// a leaf's manifold when it leaves and make a new one when it comes back; see
-/// vendor/parry3d-f64/VENDORED.md).
-const COMPOUND_SCENES: [&str; 2] = ["chess-pawn", "hourglass"];
-
 /// The heap operations of scene `name`'s whole task with its default hand, counted as the
 /// real-time thread counts them: offline, in simulated time at the demo's 1500 Hz (the same
 /// ticks the loop runs; offline and real-thread counts matched exactly), the first tick
@@ -199,25 +193,9 @@ fn whole_task_heap(name: &str) -> (AllocCounts, u64) {
 fn every_shipped_scene_s_whole_task_touches_no_heap() {
     let scenes = shipped_scenes();
     assert!(scenes.len() >= 6, "the shipped scenes: {scenes:?}");
-    for name in scenes
-        .iter()
-        .filter(|n| !COMPOUND_SCENES.contains(&n.as_str()))
-    {
+    for name in &scenes {
         let (heap, ticks) = whole_task_heap(name);
         assert!(ticks > 1000, "{name}: the whole task ({ticks} ticks)");
-        assert_eq!(
-            heap,
-            AllocCounts::default(),
-            "{name}: heap operations in its task"
-        );
-    }
-}
-
-#[test]
-#[ignore = "the chess pawn and the hourglass still allocate a few times per task: see COMPOUND_SCENES"]
-fn the_compound_scenes_whole_tasks_touch_no_heap() {
-    for name in COMPOUND_SCENES {
-        let (heap, _) = whole_task_heap(name);
         assert_eq!(
             heap,
             AllocCounts::default(),
