@@ -9,7 +9,9 @@
 //! I/O in the loop, and proves it: the loop counts its own heap operations
 //! ([`super::alloc_count`]) and reports them in [`LoopSummary::heap`] and
 //! [`RtFinished::heap`]. The one line about its scheduling priority is decided before the
-//! loop starts.
+//! loop starts, and so is the first tick: [`spawn`] runs it on the calling thread (rapier's
+//! first step builds its broad phase, islands and solver buffers once; the world reserves
+//! the rest at build, see `sim::World`), and the loop publishes and counts its record.
 
 use super::alloc_count::{self, AllocCounts};
 use super::stats::{LoopStats, LoopSummary};
