@@ -44,6 +44,19 @@ struct Varyings {
 
 const PI: f32 = 3.14159265;
 
+// The vertex stage of a rigid mesh (scene objects, the environment, overlays): world-space
+// position and normal by this draw's model matrix, projected by the view's camera.
+fn rigid_varyings(view: u32, position: vec3<f32>, normal: vec3<f32>, uv: vec2<f32>) -> Varyings {
+    let world = draw.model * vec4<f32>(position, 1.0);
+    var out: Varyings;
+    out.clip = frame.views[view].view_proj * world;
+    out.world = world.xyz;
+    out.normal = (draw.model * vec4<f32>(normal, 0.0)).xyz;
+    out.uv = uv;
+    out.view = view;
+    return out;
+}
+
 // Linear blend skinning (4 influences, glTF) with this draw's joint matrices, which start at
 // joints[params.w] (one block of MAX_JOINTS per hand drawn in the frame).
 fn skin_matrix(j: vec4<u32>, w: vec4<f32>) -> mat4x4<f32> {

@@ -17,14 +17,7 @@ fn vs_main(
     @location(1) normal: vec3<f32>,
     @location(2) uv: vec2<f32>,
 ) -> Varyings {
-    let world = draw.model * vec4<f32>(position, 1.0);
-    var out: Varyings;
-    out.clip = frame.views[view].view_proj * world;
-    out.world = world.xyz;
-    out.normal = (draw.model * vec4<f32>(normal, 0.0)).xyz;
-    out.uv = uv;
-    out.view = view;
-    return out;
+    return rigid_varyings(view, position, normal, uv);
 }
 
 // `world` in the draw's model frame, metres (the model is a rotation times a diagonal scale
