@@ -334,12 +334,6 @@ impl FrameEnds for WindowEnds {
         let panel_px = (PANEL_WIDTH * ppp).round() as u32;
         let view_w = extent.width.saturating_sub(panel_px).max(1);
         let display = session.model.display;
-        if display == DisplayMode::Anaglyph && session.last_error.is_none() {
-            session.last_error = Some(
-                "anaglyph needs a composite pass that is not written yet; showing side-by-side"
-                    .into(),
-            );
-        }
         match display {
             DisplayMode::SideBySide | DisplayMode::Anaglyph => {
                 let eye_extent = vk::Extent2D {
