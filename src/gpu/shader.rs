@@ -15,6 +15,7 @@ pub fn spirv(name: &str) -> Option<&'static [u8]> {
         "overlay" => include_bytes!(concat!(env!("OUT_DIR"), "/overlay.spv")),
         "shadow" => include_bytes!(concat!(env!("OUT_DIR"), "/shadow.spv")),
         "anaglyph" => include_bytes!(concat!(env!("OUT_DIR"), "/anaglyph.spv")),
+        "environment" => include_bytes!(concat!(env!("OUT_DIR"), "/environment.spv")),
         _ => return None,
     })
 }

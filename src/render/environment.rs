@@ -247,11 +247,7 @@ impl EnvironmentPass {
         layout: &PipelineLayout,
         fmt: &MainFormat,
     ) -> Result<Self, GpuError> {
-        // shaders/environment.wgsl, compiled by build.rs like every shader.
-        let shader = ShaderModule::from_bytes(
-            ctx,
-            include_bytes!(concat!(env!("OUT_DIR"), "/environment.spv")),
-        )?;
+        let shader = ShaderModule::embedded(ctx, "environment")?;
         let pipeline = fmt.pipeline(
             ctx,
             layout,
