@@ -104,12 +104,15 @@ struct CalibrateArgs {
     /// Point pairs to record live (at least 4).
     #[arg(long, default_value_t = 5)]
     points: usize,
-    /// Haptic device to calibrate: `scripted` (plays --device-script).
+    /// Haptic device to calibrate: `scripted` (plays --device-script), `phantom` or `dhd`
+    /// (opened as `run --device …` opens them; two arms: both thimbles pinch the controller tip).
     #[arg(long, default_value = "scripted")]
     device: String,
     /// `[[point]] position = [x, y, z]` TOML the scripted device visits (device frame, m).
     #[arg(long, value_name = "FILE")]
     device_script: Option<PathBuf>,
+    #[command(flatten)]
+    arms: graspxr::app::arms::ArmArgs,
 }
 
 #[derive(Args)]
@@ -506,6 +509,7 @@ fn calibrate(args: CalibrateArgs) -> Result<()> {
         points: args.points,
         device: args.device,
         device_script: args.device_script,
+        arms: args.arms,
     })?;
     Ok(())
 }

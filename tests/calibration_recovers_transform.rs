@@ -93,6 +93,7 @@ fn live_calibration_recovers_a_known_transform() {
         points: 6,
         out: dir.join("calibration.json"),
         progress: false,
+        ..CalibrateOptions::default()
     };
     let mut source = FakeController {
         script: WaypointScript::load(&script_path).unwrap(),

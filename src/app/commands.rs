@@ -97,6 +97,8 @@ pub struct CalibrateRequest {
     pub points: usize,
     pub device: String,
     pub device_script: Option<PathBuf>,
+    /// Which arms for `--device phantom` / `dhd` (as `run` takes them).
+    pub arms: crate::app::arms::ArmArgs,
 }
 
 /// Solves from a pairs file, or records the pairs live with the tracked right controller
@@ -120,6 +122,7 @@ pub fn calibrate(req: CalibrateRequest) -> Result<(), CommandError> {
     let cal = match req.pairs {
         Some(pairs) => calibrate::solve(&calibrate::read_pairs_csv(&pairs)?, &req.device)?,
         None => {
+            crate::app::device_choice::calibration_device(&req.device)?;
             // Live: the right controller through OpenXR is the reference, the haptic device
             // is read at every frame; the trigger records a pair.
             let system = crate::app::headset::probe(&[]).map_err(|e| {
@@ -135,6 +138,7 @@ pub fn calibrate(req: CalibrateRequest) -> Result<(), CommandError> {
             let opts = calibrate::CalibrateOptions {
                 device: req.device.clone(),
                 device_script: req.device_script.clone(),
+                arms: req.arms.clone(),
                 points: req.points,
                 out: out.clone(),
                 progress: true,

@@ -4,14 +4,16 @@
 //! arm's driver) is a [`DeviceArg`] value, a [`Fingertips`] value and an arm of
 //! [`start_session`]; the displays only see the [`LiveSession`] it feeds.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::app::arms::{ArmArgs, ArmConfigError, ArmSettings};
 use crate::app::demo::DemoError;
 use crate::app::headset::HeadsetDevice;
 use crate::app::live::{ArmLink, LiveDevice, LiveOptions, LiveSession};
 use crate::device::HapticDevice;
+use crate::colocate::{CalibrateError, CalibratedArm};
 use crate::device::calibrated::Calibrated;
+use crate::device::waypoints::{WaypointDevice, WaypointScript};
 use crate::device::xr::{XrFeed, XrFingertipDevice, XrGeometry, XrHand, XrSource};
 use crate::math::Pose;
 use crate::ui::DisplayMode;
@@ -279,6 +281,8 @@ pub struct OpenedArm {
     pub notes: Vec<String>,
     /// `"phantom"` / `"dhd"` for the status line and reports.
     pub label: &'static str,
+    /// Which arm plays which role, as a calibration records it (`role` "both" for one arm).
+    pub arms: Vec<CalibratedArm>,
 }
 
 fn arm_error(what: &str, e: impl std::fmt::Display) -> DemoError {
@@ -323,11 +327,17 @@ pub fn open_arm(fingertips: Fingertips, settings: &ArmSettings) -> Result<Opened
                 clutch: arm.clutch_key(),
                 servo: None,
             };
+            let arms = vec![CalibratedArm {
+                role: "both".into(),
+                name: i.name.clone(),
+                serial: i.serial.clone(),
+            }];
             Ok(OpenedArm {
                 device: Box::new(arm),
                 link,
                 notes,
                 label: "dhd",
+                arms,
             })
         }
         _ => {
@@ -361,14 +371,98 @@ pub fn open_arm(fingertips: Fingertips, settings: &ArmSettings) -> Result<Opened
                 clutch: arm.clutch_key(),
                 servo: Some(arm.servo_stats()),
             };
+            let one = arm.arms() == 1;
+            let arms = arm
+                .info()
+                .iter()
+                .zip(roles)
+                .map(|(i, role)| CalibratedArm {
+                    role: if one { "both" } else { role }.into(),
+                    name: i.name.clone(),
+                    serial: i.serial.clone(),
+                })
+                .collect();
             Ok(OpenedArm {
                 device: Box::new(arm),
                 link,
                 notes,
                 label: "phantom",
+                arms,
             })
         }
     }
+}
+
+/// A haptic device opened for `graspxr calibrate`, exactly as `run` opens it.
+pub struct CalibrationDevice {
+    pub device: Box<dyn HapticDevice>,
+    /// `--device` spelling: `"scripted"`, `"phantom"`, `"dhd"`.
+    pub kind: &'static str,
+    /// The arms and their roles (empty for the scripted thimble).
+    pub arms: Vec<CalibratedArm>,
+    /// Lines for stderr: which arms, serials, servo rate.
+    pub notes: Vec<String>,
+}
+
+/// `graspxr calibrate --device NAME`: `scripted`, `phantom` or `dhd`; anything else is one
+/// line naming the choices (checked before the headset is opened).
+pub fn calibration_device(device: &str) -> Result<DeviceArg, CalibrateError> {
+    use clap::ValueEnum;
+    match DeviceArg::from_str(device, false) {
+        Ok(d @ (DeviceArg::Scripted | DeviceArg::Phantom | DeviceArg::Dhd)) => Ok(d),
+        _ => Err(CalibrateError::Device {
+            device: device.to_string(),
+            why: "not a haptic device to calibrate; use scripted, phantom or dhd".into(),
+        }),
+    }
+}
+
+/// Opens the device `graspxr calibrate --device NAME` names: `scripted` (a waypoint thimble
+/// playing `script`), `phantom` or `dhd` through [`ArmSettings::resolve`] and [`open_arm`],
+/// the same configuration, names, serials and one-arm rules as `graspxr run --device …`.
+pub fn open_for_calibration(
+    device: &str,
+    arms: &ArmArgs,
+    script: Option<&Path>,
+) -> Result<CalibrationDevice, CalibrateError> {
+    let err = |why: String| CalibrateError::Device {
+        device: device.to_string(),
+        why,
+    };
+    let fingertips = match calibration_device(device)? {
+        DeviceArg::Scripted => {
+            let path = script.ok_or_else(|| {
+                err("needs --device-script FILE (a [[point]] TOML list)".into())
+            })?;
+            let script = WaypointScript::load(path).map_err(|e| err(e.to_string()))?;
+            return Ok(CalibrationDevice {
+                device: Box::new(WaypointDevice::new(script)),
+                kind: "scripted",
+                arms: Vec::new(),
+                notes: Vec::new(),
+            });
+        }
+        DeviceArg::Phantom => Fingertips::Phantom,
+        _ => Fingertips::Dhd,
+    };
+    let settings = ArmSettings::resolve(arms).map_err(|e| err(e.to_string()))?;
+    let mut notes = Vec::new();
+    if let Some(src) = &settings.source {
+        notes.push(format!("graspxr calibrate: arms configured by {}", src.display()));
+    }
+    let opened = open_arm(fingertips, &settings).map_err(|e| err(e.to_string()))?;
+    notes.extend(
+        opened
+            .notes
+            .iter()
+            .map(|n| n.replacen("graspxr run:", "graspxr calibrate:", 1)),
+    );
+    Ok(CalibrationDevice {
+        device: opened.device,
+        kind: opened.label,
+        arms: opened.arms,
+        notes,
+    })
 }
 
 /// Opens the chosen device and starts the live session on it. The `xr-*` devices are fed
@@ -427,12 +521,19 @@ fn start_arm_session(
         eprintln!("{n}");
     }
     let to_world = match &live.calibration {
-        Some(path) => crate::app::calibrate::Calibration::load(path)
-            .map_err(|e| DemoError::Io {
-                path: "--calibration".into(),
-                why: e.to_string(),
-            })?
-            .device_to_world(&crate::app::calibrate::default_stage_to_world()),
+        Some(path) => {
+            let cal =
+                crate::app::calibrate::Calibration::load(path).map_err(|e| DemoError::Io {
+                    path: "--calibration".into(),
+                    why: e.to_string(),
+                })?;
+            // One calibration places the arms' common frame (both roles); made with other
+            // arms it would put the hand in the wrong place: say so.
+            if let Some(w) = cal.mismatch(opened.label, &opened.arms) {
+                eprintln!("{}: {w}", path.display());
+            }
+            cal.device_to_world(&crate::app::calibrate::default_stage_to_world())
+        }
         None => Pose::IDENTITY,
     };
     let device = Box::new(Calibrated::new(opened.device, to_world)) as Box<dyn HapticDevice>;

@@ -49,13 +49,35 @@ pub struct PairRecord {
     pub residual_mm: f64,
 }
 
-/// The calibration file (`version` 1).
+/// One haptic arm a calibration was made with (its role and identity), so `run` can tell
+/// when the arms it opened are not the ones calibrated (another arm, swapped cables).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibratedArm {
+    /// `"thumb"`, `"index"`, or `"both"` (one arm drives both fingertips).
+    pub role: String,
+    /// Touch_Setup name or DHD system name.
+    pub name: String,
+    /// Serial number as the device reports it (empty when it reports none).
+    #[serde(default)]
+    pub serial: String,
+}
+
+/// The calibration file (`version` 1; `device_kind` and `arms` were added by issue 10 and are
+/// optional, so older files still load).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Calibration {
     pub version: u32,
     /// Which device was calibrated (its `HapticDevice::name`).
     pub device: String,
+    /// `--device` it was made with: `"phantom"`, `"dhd"`, `"scripted"` (absent: not recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub device_kind: Option<String>,
+    /// The haptic arms whose common frame `device_to_stage` places (both roles of two arms in
+    /// one calibration; see docs/formats/calibration.md). Empty: not recorded.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub arms: Vec<CalibratedArm>,
     pub device_to_stage: RigidTransform,
     pub rms_mm: f64,
     pub max_mm: f64,
@@ -79,6 +101,36 @@ impl Calibration {
     /// Device → world for `run`: `stage_to_world ∘ device_to_stage`.
     pub fn device_to_world(&self, stage_to_world: &Pose) -> Pose {
         stage_to_world.mul_pose(&self.device_to_stage())
+    }
+
+    /// A warning line when `opened` (kind, arms) are not the device this calibration was made
+    /// with; `None` when they match or the file does not say (older files).
+    pub fn mismatch(&self, kind: &str, opened: &[CalibratedArm]) -> Option<String> {
+        if let Some(k) = self.device_kind.as_deref().filter(|k| *k != kind) {
+            return Some(format!(
+                "warning: this calibration was made with --device {k}, not {kind}; run `graspxr calibrate --device {kind}`"
+            ));
+        }
+        if self.arms.is_empty() {
+            return None;
+        }
+        let same = self.arms.len() == opened.len()
+            && self.arms.iter().zip(opened).all(|(a, b)| {
+                a.role == b.role && a.name == b.name && (a.serial.is_empty() || a.serial == b.serial)
+            });
+        let list = |arms: &[CalibratedArm]| {
+            arms.iter()
+                .map(|a| format!("{} {} (serial {})", a.role, a.name, a.serial))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        (!same).then(|| {
+            format!(
+                "warning: this calibration was made with {}, but the arms are {}; run `graspxr calibrate --device {kind}` again",
+                list(&self.arms),
+                list(opened)
+            )
+        })
     }
 
     /// A warning line when the fit is poor (RMS above [`WARN_RMS_MM`]); not a failure.

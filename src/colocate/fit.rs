@@ -59,6 +59,8 @@ pub fn solve(pairs: &[PointPair], device: &str) -> Result<Calibration, Calibrate
     Ok(Calibration {
         version: Calibration::VERSION,
         device: device.to_string(),
+        device_kind: None,
+        arms: Vec::new(),
         device_to_stage: pose.into(),
         rms_mm: rms * 1e3,
         max_mm,

@@ -27,7 +27,7 @@ mod source;
 
 pub use collector::{Collected, PairCollector};
 pub use file::{
-    Calibration, PAIRS_CSV_HEADER, PairRecord, RigidTransform, default_path, read_pairs_csv,
+    CalibratedArm, Calibration, PAIRS_CSV_HEADER, PairRecord, RigidTransform, default_path, read_pairs_csv,
     rfc3339, rfc3339_now,
 };
 pub use fit::solve;
