@@ -196,8 +196,15 @@ fn check(o: &Outcome, what: &str) {
     );
     assert_eq!(o.cal["pairs"].as_array().unwrap().len(), 5, "{}", o.text);
     assert!(deg < 0.3, "{what}: rotation off by {deg:.4}°\n{}", o.text);
-    assert!(mm < 0.5, "{what}: translation off by {mm:.3} mm\n{}", o.text);
-    assert!(rms > 0.01 && rms < 0.4, "{what}: RMS {rms:.3} mm (noise ≤ 0.2 mm)");
+    assert!(
+        mm < 0.5,
+        "{what}: translation off by {mm:.3} mm\n{}",
+        o.text
+    );
+    assert!(
+        rms > 0.01 && rms < 0.4,
+        "{what}: RMS {rms:.3} mm (noise ≤ 0.2 mm)"
+    );
     assert!(o.text.contains("calibration: 5 pairs, RMS"), "{}", o.text);
 }
 
@@ -211,7 +218,9 @@ fn two_phantoms_pinching_the_controller_recover_the_transform_at_zero_force() {
         ("PHANToM 1", "CAL-THUMB", -9.0),
         ("PHANToM 2", "CAL-INDEX", 9.0),
     ] {
-        script.push_str(&format!("[[device]]\nname = \"{name}\"\nserial = \"{serial}\"\n"));
+        script.push_str(&format!(
+            "[[device]]\nname = \"{name}\"\nserial = \"{serial}\"\n"
+        ));
         script.push_str(&waypoints(
             |p| {
                 let mm = p * 1e3 + DVec3::new(dx, 0.0, 0.0);

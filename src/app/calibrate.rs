@@ -6,13 +6,13 @@ use std::path::PathBuf;
 
 use glam::DVec3;
 
+use crate::app::arms::ArmArgs;
+use crate::app::device_choice::{CalibrationDevice, open_for_calibration};
 pub use crate::colocate::{
     CalibrateError, Calibration, Collected, MIN_PAIRS, MIN_SPAN_M, PAIRS_CSV_HEADER, PairCollector,
     PairRecord, PointPair, RigidTransform, TrackedFrame, TrackedSource, WARN_RMS_MM, default_path,
     default_stage_to_world, read_pairs_csv, rfc3339, rfc3339_now, solve,
 };
-use crate::app::arms::ArmArgs;
-use crate::app::device_choice::{CalibrationDevice, open_for_calibration};
 
 /// How to calibrate.
 #[derive(Clone, Debug, PartialEq)]

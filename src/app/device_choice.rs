@@ -10,8 +10,8 @@ use crate::app::arms::{ArmArgs, ArmConfigError, ArmSettings};
 use crate::app::demo::DemoError;
 use crate::app::headset::HeadsetDevice;
 use crate::app::live::{ArmLink, LiveDevice, LiveOptions, LiveSession};
-use crate::device::HapticDevice;
 use crate::colocate::{CalibrateError, CalibratedArm};
+use crate::device::HapticDevice;
 use crate::device::calibrated::Calibrated;
 use crate::device::waypoints::{WaypointDevice, WaypointScript};
 use crate::device::xr::{XrFeed, XrFingertipDevice, XrGeometry, XrHand, XrSource};
@@ -431,9 +431,8 @@ pub fn open_for_calibration(
     };
     let fingertips = match calibration_device(device)? {
         DeviceArg::Scripted => {
-            let path = script.ok_or_else(|| {
-                err("needs --device-script FILE (a [[point]] TOML list)".into())
-            })?;
+            let path = script
+                .ok_or_else(|| err("needs --device-script FILE (a [[point]] TOML list)".into()))?;
             let script = WaypointScript::load(path).map_err(|e| err(e.to_string()))?;
             return Ok(CalibrationDevice {
                 device: Box::new(WaypointDevice::new(script)),
@@ -448,7 +447,10 @@ pub fn open_for_calibration(
     let settings = ArmSettings::resolve(arms).map_err(|e| err(e.to_string()))?;
     let mut notes = Vec::new();
     if let Some(src) = &settings.source {
-        notes.push(format!("graspxr calibrate: arms configured by {}", src.display()));
+        notes.push(format!(
+            "graspxr calibrate: arms configured by {}",
+            src.display()
+        ));
     }
     let opened = open_arm(fingertips, &settings).map_err(|e| err(e.to_string()))?;
     notes.extend(

@@ -116,7 +116,9 @@ impl Calibration {
         }
         let same = self.arms.len() == opened.len()
             && self.arms.iter().zip(opened).all(|(a, b)| {
-                a.role == b.role && a.name == b.name && (a.serial.is_empty() || a.serial == b.serial)
+                a.role == b.role
+                    && a.name == b.name
+                    && (a.serial.is_empty() || a.serial == b.serial)
             });
         let list = |arms: &[CalibratedArm]| {
             arms.iter()

@@ -27,8 +27,8 @@ mod source;
 
 pub use collector::{Collected, PairCollector};
 pub use file::{
-    CalibratedArm, Calibration, PAIRS_CSV_HEADER, PairRecord, RigidTransform, default_path, read_pairs_csv,
-    rfc3339, rfc3339_now,
+    CalibratedArm, Calibration, PAIRS_CSV_HEADER, PairRecord, RigidTransform, default_path,
+    read_pairs_csv, rfc3339, rfc3339_now,
 };
 pub use fit::solve;
 pub use source::{TrackedFrame, TrackedSource};
@@ -191,5 +191,51 @@ mod tests {
         assert!(parse_pairs_csv("a,b\n").unwrap_err().2.contains("header"));
         let e = parse_pairs_csv(&format!("{PAIRS_CSV_HEADER}\n0,0,0,1,1\n")).unwrap_err();
         assert!(e.2.contains("found 5"), "{e:?}");
+    }
+
+    #[test]
+    fn a_file_without_arms_still_loads_and_other_arms_are_named() {
+        // A version-1 file written before issue 10: no device_kind, no arms.
+        let old = r#"{"version": 1, "device": "scripted",
+            "device_to_stage": {"rotation_xyzw": [0, 0, 0, 1], "translation_m": [0.1, 0.9, -0.3]},
+            "rms_mm": 0.2, "max_mm": 0.3, "pairs": [], "created": "2026-12-01T00:00:00Z"}"#;
+        let dir = std::env::temp_dir().join(format!("graspxr-colocate-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("old.json");
+        std::fs::write(&path, old).unwrap();
+        let mut cal = Calibration::load(&path).unwrap();
+        assert_eq!((cal.device_kind.as_deref(), cal.arms.len()), (None, 0));
+        assert_eq!(
+            cal.mismatch("phantom", &[]),
+            None,
+            "an old file cannot tell"
+        );
+        let arm = |role: &str, name: &str, serial: &str| CalibratedArm {
+            role: role.into(),
+            name: name.into(),
+            serial: serial.into(),
+        };
+        let pair = [
+            arm("thumb", "PHANToM 1", "A"),
+            arm("index", "PHANToM 2", "B"),
+        ];
+        cal.device_kind = Some("phantom".into());
+        cal.arms = pair.to_vec();
+        assert_eq!(cal.mismatch("phantom", &pair), None);
+        // Saved with the new fields, read back the same.
+        cal.save(&path).unwrap();
+        assert_eq!(Calibration::load(&path).unwrap(), cal);
+        let swapped = [
+            arm("thumb", "PHANToM 1", "B"),
+            arm("index", "PHANToM 2", "A"),
+        ];
+        let w = cal.mismatch("phantom", &swapped).unwrap();
+        assert!(
+            w.contains("thumb PHANToM 1 (serial A)") && w.contains("thumb PHANToM 1 (serial B)"),
+            "{w}"
+        );
+        assert!(!w.contains('\n'), "{w}");
+        let w = cal.mismatch("dhd", &[]).unwrap();
+        assert!(w.contains("made with --device phantom, not dhd"), "{w}");
     }
 }

@@ -26,6 +26,13 @@ pub const DHD_ERROR_DEVICE_IN_USE: c_int = 20;
 pub const DHD_ON: u8 = 1;
 pub const DHD_OFF: u8 = 0;
 pub const DHD_DEVICE_FALCON: c_int = 60;
+/// `dhdGetStatus` fills this many entries.
+pub const DHD_MAX_STATUS: usize = 16;
+/// Status entries: forces on, and why they went off.
+pub const DHD_STATUS_FORCE: usize = 5;
+pub const DHD_STATUS_FORCEOFFCAUSE: usize = 14;
+/// Force-off cause: the velocity guard (the end effector moved too fast).
+pub const DHD_FORCEOFF_VELOCITY: c_int = 2;
 
 struct Fns {
     get_device_count: unsafe extern "C" fn() -> c_int,
@@ -45,6 +52,9 @@ struct Fns {
     get_gripper_gap: Option<unsafe extern "C" fn(*mut f64, c_char) -> c_int>,
     get_orientation_frame: Option<unsafe extern "C" fn(*mut [f64; 3], c_char) -> c_int>,
     get_button: Option<unsafe extern "C" fn(c_int, c_char) -> c_int>,
+    get_status: Option<unsafe extern "C" fn(*mut c_int, c_char) -> c_int>,
+    get_linear_velocity:
+        Option<unsafe extern "C" fn(*mut f64, *mut f64, *mut f64, c_char) -> c_int>,
 }
 
 pub struct DhdLib {
@@ -67,16 +77,26 @@ pub const LIBRARY_NAMES: [&str; 2] = ["libdhd.so", "libdhd.so.3"];
 
 /// The process's libdhd (see `hd::ffi::library`: kept after the first success).
 pub fn library() -> Result<&'static DhdLib, DhdLoadError> {
+    library_with(None)
+}
+
+/// The process's libdhd, opened from `path` if none is open yet (tests that point at a
+/// library without setting the environment); afterwards whatever is open.
+pub fn library_from(path: &std::path::Path) -> Result<&'static DhdLib, DhdLoadError> {
+    library_with(Some(path.to_string_lossy().into_owned()))
+}
+
+fn library_with(first: Option<String>) -> Result<&'static DhdLib, DhdLoadError> {
     static LIB: OnceLock<DhdLib> = OnceLock::new();
     if let Some(lib) = LIB.get() {
         return Ok(lib);
     }
-    let lib = open()?;
+    let lib = open(first)?;
     Ok(LIB.get_or_init(|| lib))
 }
 
-fn open() -> Result<DhdLib, DhdLoadError> {
-    let mut candidates: Vec<String> = Vec::new();
+fn open(first: Option<String>) -> Result<DhdLib, DhdLoadError> {
+    let mut candidates: Vec<String> = first.into_iter().collect();
     if let Some(p) = std::env::var_os("GRASPXR_DHD_LIBRARY").filter(|p| !p.is_empty()) {
         candidates.push(p.to_string_lossy().into_owned());
     }
@@ -140,6 +160,8 @@ fn resolve(lib: libloading::Library, path: String) -> Result<DhdLib, DhdLoadErro
         get_gripper_gap: opt!("dhdGetGripperGap"),
         get_orientation_frame: opt!("dhdGetOrientationFrame"),
         get_button: opt!("dhdGetButton"),
+        get_status: opt!("dhdGetStatus"),
+        get_linear_velocity: opt!("dhdGetLinearVelocity"),
     };
     Ok(DhdLib {
         path,
@@ -285,5 +307,28 @@ impl DhdLib {
         self.fns
             .get_button
             .is_some_and(|f| unsafe { f(index as c_int, id as c_char) } > 0)
+    }
+
+    /// The `DHD_STATUS_*` entries (`None` without the call).
+    pub fn status(&self, id: i8) -> Option<Result<[c_int; DHD_MAX_STATUS], c_int>> {
+        let f = self.fns.get_status?;
+        let mut st = [0 as c_int; DHD_MAX_STATUS];
+        // SAFETY: `st` is the `int status[DHD_MAX_STATUS]` the header declares.
+        let r = unsafe { f(st.as_mut_ptr(), id as c_char) };
+        Some(if r < 0 {
+            Err(self.last_error())
+        } else {
+            Ok(st)
+        })
+    }
+
+    /// End-effector velocity, m/s (device frame; `None` without the call).
+    pub fn linear_velocity(&self, id: i8) -> Option<Result<[f64; 3], c_int>> {
+        let f = self.fns.get_linear_velocity?;
+        let mut v = [f64::NAN; 3];
+        let [x, y, z] = &mut v;
+        // SAFETY: three valid doubles to write.
+        let r = unsafe { f(x, y, z, id as c_char) };
+        Some(if r < 0 { Err(self.last_error()) } else { Ok(v) })
     }
 }

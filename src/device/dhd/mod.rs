@@ -15,6 +15,14 @@
 //! calibration convention serves every arm; forces go back the same way.
 //! The same safety chain as the Phantom's ([`super::arm`]): ramp, quarantine, continuous
 //! cap, clutch (button [`DhdOptions::clutch_button`]), faults to the UI.
+//!
+//! The velocity guard: when the end effector moves too fast the device turns its own forces
+//! off (`dhdGetStatus`: FORCE off, FORCEOFFCAUSE = `DHD_FORCEOFF_VELOCITY`) and they stay off
+//! until the application calls `dhdEnableForce(DHD_ON)` again. The arm polls the status every
+//! tick; on a trip it reports "exceeded its maximum velocity" (one line, the UI's status),
+//! commands zero, waits until the arm has been slower than [`GUARD_SLOW_M_S`] for
+//! [`GUARD_SLOW_FOR_S`] (re-enabling while it still moves would trip it again, and push the
+//! hand with full force mid-motion), re-enables forces and ramps them in over 1 s.
 
 pub mod ffi;
 
@@ -29,6 +37,12 @@ use super::pointing::PointingSource;
 use super::{DeviceFault, HapticDevice};
 use crate::types::FingertipInput;
 use crate::types::fault::ArmFault;
+
+/// After a velocity-guard trip the arm counts as slow again below this speed, m/s (a hand
+/// holding the handle still drifts ~1 cm/s; the guards trip at tenths of a m/s).
+pub const GUARD_SLOW_M_S: f64 = 0.05;
+/// … and must stay slow this long before forces are re-enabled, s.
+pub const GUARD_SLOW_FOR_S: f64 = 0.2;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct DhdOptions {
@@ -176,6 +190,10 @@ pub struct DhdArm {
     faults: Arc<FaultBoard>,
     pointing: Option<Box<dyn PointingSource>>,
     dt: f64,
+    /// The velocity guard has turned the forces off: how long the arm has been slow since.
+    guard: Option<f64>,
+    /// Last position (DHD frame), for the speed where the SDK has no velocity call.
+    last_p: Option<DVec3>,
     closed: bool,
 }
 
@@ -214,6 +232,8 @@ impl DhdArm {
             faults: Arc::new(FaultBoard::default()),
             pointing,
             dt: 0.0,
+            guard: None,
+            last_p: None,
             closed: false,
         })
     }
@@ -237,6 +257,48 @@ impl DhdArm {
         f
     }
 
+    /// Whether forces are off because the velocity guard tripped (waiting to re-enable).
+    pub fn guard_tripped(&self) -> bool {
+        self.guard.is_some()
+    }
+
+    /// The velocity guard, once per tick with the raw position (DHD frame): a trip is a fault
+    /// (zero, reported); afterwards forces are re-enabled once the arm is slow again, and
+    /// ramp in from zero. Allocation-free (two SDK calls).
+    fn velocity_guard(&mut self, p_dhd: DVec3, dt: f64) -> Result<(), DeviceFault> {
+        let last = self.last_p.replace(p_dhd);
+        let Some(slow_s) = self.guard else {
+            let tripped = matches!(
+                self.lib.status(self.id),
+                Some(Ok(st)) if st[ffi::DHD_STATUS_FORCE] == 0
+                    && st[ffi::DHD_STATUS_FORCEOFFCAUSE] == ffi::DHD_FORCEOFF_VELOCITY
+            );
+            if tripped {
+                self.guard = Some(0.0);
+                return Err(self.fail(DeviceFault::Arm(ArmFault::ExceededVelocity)));
+            }
+            return Ok(());
+        };
+        let speed = match self.lib.linear_velocity(self.id) {
+            Some(Ok(v)) => DVec3::from_array(v).length(),
+            _ => match last {
+                Some(q) if dt > 0.0 => (p_dhd - q).length() / dt,
+                _ => f64::INFINITY,
+            },
+        };
+        let slow_s = if speed.is_finite() && speed < GUARD_SLOW_M_S {
+            slow_s + dt.max(0.0)
+        } else {
+            0.0
+        };
+        self.guard = Some(slow_s);
+        if slow_s >= GUARD_SLOW_FOR_S && self.lib.enable_force(self.id, true).is_ok() {
+            self.guard = None;
+            self.ramp.restart();
+        }
+        Ok(())
+    }
+
     fn close(&mut self) {
         if !self.closed {
             self.closed = true;
@@ -254,10 +316,12 @@ impl HapticDevice for DhdArm {
 
     fn read(&mut self, dt: f64) -> Result<FingertipInput, DeviceFault> {
         self.dt = dt;
-        let p = match self.lib.position(self.id) {
-            Ok(p) => from_dhd(DVec3::from_array(p)),
+        let p_dhd = match self.lib.position(self.id) {
+            Ok(p) => DVec3::from_array(p),
             Err(code) => return Err(self.fail(DeviceFault::Arm(fault_of(code)))),
         };
+        self.velocity_guard(p_dhd, dt)?;
+        let p = from_dhd(p_dhd);
         if let Err(why) = self.quarantine.check(p) {
             return Err(self.fail(DeviceFault::Quarantined { why }));
         }
@@ -302,7 +366,7 @@ impl HapticDevice for DhdArm {
 
     fn write_forces(&mut self, forces: [DVec3; 2]) -> Result<(), DeviceFault> {
         let stop = super::arm::EMERGENCY_STOP.load(std::sync::atomic::Ordering::Relaxed);
-        let f = if self.clutched || stop {
+        let f = if self.clutched || stop || self.guard.is_some() {
             self.ramp.restart();
             DVec3::ZERO
         } else {
