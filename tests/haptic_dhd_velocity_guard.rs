@@ -164,7 +164,7 @@ kind = "velocity-guard"
         .filter(|l| l.get("force").is_some() && l.get("event").is_none())
         .map(|l| (l["t_s"].as_f64().unwrap(), l["force"][2].as_f64().unwrap()))
         .collect();
-    let before = forces.iter().filter(|(t, _)| *t < t_fault).last().unwrap();
+    let before = forces.iter().rfind(|(t, _)| *t < t_fault).unwrap();
     assert!(
         (before.1 - 2.0).abs() < 1e-9,
         "full force before the trip: {before:?}"
@@ -204,7 +204,7 @@ kind = "velocity-guard"
     );
     // (One 1 ms tick of slack: the fling's last tick reads the end of the segment.)
     assert!(
-        t_back >= 1.6 + GUARD_SLOW_FOR_S - 0.0015 && t_back <= 1.6 + GUARD_SLOW_FOR_S + 0.005,
+        (1.6 + GUARD_SLOW_FOR_S - 0.0015..=1.6 + GUARD_SLOW_FOR_S + 0.005).contains(&t_back),
         "forces back at {t_back}"
     );
     // Ramped in over 1 s: never above the ramp, full only after it.
