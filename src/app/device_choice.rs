@@ -85,6 +85,9 @@ pub enum Fingertips {
     XrControllers,
     /// OpenHaptics arms, opened by [`open_arm`].
     Phantom,
+    /// One OpenHaptics arm as the thumb and the headset's tracked index fingertip
+    /// (`--one-arm` in a headset with hand tracking).
+    PhantomAndHand,
     /// A Force Dimension arm, opened by [`open_arm`].
     Dhd,
 }
@@ -92,7 +95,10 @@ pub enum Fingertips {
 impl Fingertips {
     /// A real haptic arm (opened here, placed by the colocation calibration).
     pub fn is_real_arm(self) -> bool {
-        matches!(self, Fingertips::Phantom | Fingertips::Dhd)
+        matches!(
+            self,
+            Fingertips::Phantom | Fingertips::PhantomAndHand | Fingertips::Dhd
+        )
     }
 
     /// The live session's own device kind (the `xr-*` devices are handed to it built).
@@ -110,7 +116,8 @@ impl Fingertips {
             Fingertips::ScriptedArm | Fingertips::Phantom | Fingertips::Dhd => {
                 Some(HeadsetDevice::Arm)
             }
-            Fingertips::XrHands => Some(HeadsetDevice::Hands),
+            // The headset feeds the tracked hand's joints.
+            Fingertips::XrHands | Fingertips::PhantomAndHand => Some(HeadsetDevice::Hands),
             Fingertips::XrControllers => Some(HeadsetDevice::Controllers),
         }
     }
@@ -251,14 +258,24 @@ pub fn choose<S: HeadsetProbe>(
         }
         _ => None,
     };
+    let hands = system.as_ref().is_some_and(|s| s.hand_tracking());
     let place = match system {
         Some(s) => Place::Headset(s),
         None => Place::Desktop(req.display.into()),
     };
+    let mut fingertips = fingertips;
     let arms = if fingertips.is_real_arm() {
         let settings = ArmSettings::resolve(&req.arms)?;
         if let Some(src) = &settings.source {
             notes.push(format!("graspxr run: arms configured by {}", src.display()));
+        }
+        // One Phantom in a headset that tracks hands: the second finger is the tracked one.
+        if fingertips == Fingertips::Phantom && settings.hd.index.is_none() && hands {
+            fingertips = Fingertips::PhantomAndHand;
+            notes.push(
+                "graspxr run: one arm is the thumb; the index fingertip is the tracked right hand's (XR_EXT_hand_tracking), with no force"
+                    .to_string(),
+            );
         }
         Some(settings)
     } else {
@@ -487,7 +504,12 @@ pub fn start_session(
             return Ok((LiveSession::start(&opts)?, None));
         }
         Fingertips::Phantom | Fingertips::Dhd => {
-            return start_arm_session(live, fingertips, arms);
+            return start_arm_session(live, fingertips, arms, None);
+        }
+        Fingertips::PhantomAndHand => {
+            let (hand, feed) =
+                XrFingertipDevice::new(XrSource::Hands, world_from_stage, XrGeometry::default());
+            return start_arm_session(live, Fingertips::Phantom, arms, Some((hand, feed)));
         }
         Fingertips::XrHands => (XrSource::Hands, "xr-hands"),
         Fingertips::XrControllers => (
@@ -503,11 +525,13 @@ pub fn start_session(
     Ok((session, Some(feed)))
 }
 
-/// [`start_session`] for a real haptic arm: opened, calibrated, scaled.
+/// [`start_session`] for a real haptic arm: opened, calibrated, scaled; with `hand`, the
+/// tracked hand gives the index fingertip (in the world already) and the arm the thumb.
 fn start_arm_session(
     live: &LiveOptions,
     fingertips: Fingertips,
     arms: Option<&ArmSettings>,
+    hand: Option<(XrFingertipDevice, XrFeed)>,
 ) -> Result<(LiveSession, Option<XrFeed>), DemoError> {
     let defaults;
     let settings = match arms {
@@ -538,10 +562,19 @@ fn start_arm_session(
         }
         None => Pose::IDENTITY,
     };
-    let device = Box::new(Calibrated::new(opened.device, to_world)) as Box<dyn HapticDevice>;
+    let mut device =
+        Box::new(Calibrated::new(opened.device, to_world)) as Box<dyn HapticDevice>;
+    let mut feed = None;
+    if let Some((hand, f)) = hand {
+        device = Box::new(crate::device::arm::ArmWithTrackedIndex::new(
+            device,
+            Box::new(hand),
+        ));
+        feed = Some(f);
+    }
     let scale = live.workspace_scale.or(settings.workspace_scale);
     let session = LiveSession::start_arm(live, device, opened.label, scale, opened.link)?;
-    Ok((session, None))
+    Ok((session, feed))
 }
 
 #[cfg(test)]

@@ -343,6 +343,57 @@ impl FaultWatch {
     }
 }
 
+/// One haptic arm for the thumb and a tracked hand for the index finger (one-arm mode in a
+/// headset with hand tracking): the thumb is the arm's tip (its pinch centre, calibrated into
+/// the world), the index fingertip the tracked hand's index tip (already in the world), the
+/// pointing direction the arm's (gimbal) else the hand's. Force goes to the arm alone, as the
+/// thumb's; the tracked finger gets none (no vibration either: the hand holds no controller).
+/// The arm paces the loop; the hand is read without waiting.
+pub struct ArmWithTrackedIndex {
+    arm: Box<dyn super::HapticDevice>,
+    hand: Box<dyn super::HapticDevice>,
+}
+
+impl ArmWithTrackedIndex {
+    pub fn new(arm: Box<dyn super::HapticDevice>, hand: Box<dyn super::HapticDevice>) -> Self {
+        Self { arm, hand }
+    }
+}
+
+impl super::HapticDevice for ArmWithTrackedIndex {
+    fn name(&self) -> &str {
+        self.arm.name()
+    }
+
+    fn read(&mut self, dt: f64) -> Result<crate::types::FingertipInput, DeviceFault> {
+        let a = self.arm.read(dt)?;
+        let h = self.hand.read(dt)?;
+        Ok(crate::types::FingertipInput {
+            thumb: 0.5 * (a.thumb + a.index),
+            index: h.index,
+            index_dir: a.index_dir.or(h.index_dir),
+        })
+    }
+
+    fn write_forces(&mut self, forces: [DVec3; 2]) -> Result<(), DeviceFault> {
+        self.hand.zero_forces();
+        self.arm.write_forces([forces[0], DVec3::ZERO])
+    }
+
+    fn zero_forces(&mut self) {
+        self.hand.zero_forces();
+        self.arm.zero_forces();
+    }
+
+    fn paces_loop(&self) -> bool {
+        self.arm.paces_loop()
+    }
+
+    fn observe(&mut self, seen: &crate::types::TickRecord) {
+        self.arm.observe(seen);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
