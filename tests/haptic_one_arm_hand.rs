@@ -129,14 +129,23 @@ fn one_arm_is_the_thumb_and_the_tracked_hand_the_index() {
         index_err * 1e3,
         gap * 1e3
     );
-    assert!(thumb_err < 0.5e-3, "thumb off the arm by {thumb_err} m\n{text}");
-    assert!(index_err < 1e-3, "index off the tracked tip by {index_err} m\n{text}");
+    assert!(
+        thumb_err < 0.5e-3,
+        "thumb off the arm by {thumb_err} m\n{text}"
+    );
+    assert!(
+        index_err < 1e-3,
+        "index off the tracked tip by {index_err} m\n{text}"
+    );
     assert!(
         (gap - 0.08).abs() > 0.01,
         "thumb–index {gap} m: the one-arm fixed aperture, not the hand"
     );
     assert_eq!(report["hand_tracking"], true);
-    assert_eq!(report["vibrations_applied"], 0, "the tracked finger was buzzed");
+    assert_eq!(
+        report["vibrations_applied"], 0,
+        "the tracked finger was buzzed"
+    );
     // The tracked finger gets no force: no vibration was asked of the runtime.
     let events = std::fs::read_to_string(dir.join("xr-out").join("events.jsonl")).unwrap();
     let buzzes = events

@@ -562,8 +562,7 @@ fn start_arm_session(
         }
         None => Pose::IDENTITY,
     };
-    let mut device =
-        Box::new(Calibrated::new(opened.device, to_world)) as Box<dyn HapticDevice>;
+    let mut device = Box::new(Calibrated::new(opened.device, to_world)) as Box<dyn HapticDevice>;
     let mut feed = None;
     if let Some((hand, f)) = hand {
         device = Box::new(crate::device::arm::ArmWithTrackedIndex::new(
@@ -720,6 +719,42 @@ mod tests {
         assert_eq!(
             choose(&named, none, None).unwrap().calibration,
             Some(PathBuf::from("cal.json"))
+        );
+    }
+
+    #[test]
+    fn one_phantom_in_a_hand_tracking_headset_takes_the_index_from_the_hand() {
+        let one = Request {
+            device: Some(DeviceArg::Phantom),
+            arms: ArmArgs {
+                one_arm: true,
+                ..ArmArgs::default()
+            },
+            ..Request::default()
+        };
+        let c = choose(&one, hmd(true), None).unwrap();
+        assert_eq!(c.fingertips, Fingertips::PhantomAndHand);
+        assert_eq!(c.fingertips.headset_device(), Some(HeadsetDevice::Hands));
+        assert!(c.fingertips.is_real_arm());
+        assert!(
+            c.notes
+                .iter()
+                .any(|n| n.contains("index fingertip is the tracked right hand's")),
+            "{:?}",
+            c.notes
+        );
+        // Without hand tracking, or with two arms, the arm does it all.
+        assert_eq!(
+            choose(&one, hmd(false), None).unwrap().fingertips,
+            Fingertips::Phantom
+        );
+        let two = Request {
+            arms: ArmArgs::default(),
+            ..one.clone()
+        };
+        assert_eq!(
+            choose(&two, hmd(true), None).unwrap().fingertips,
+            Fingertips::Phantom
         );
     }
 

@@ -478,4 +478,70 @@ mod tests {
         assert_eq!(cap_force(DVec3::X * 5.0, 3.3), DVec3::X * 3.3);
         assert_eq!(cap_force(DVec3::NAN, 3.3), DVec3::ZERO);
     }
+
+    /// A device at fixed fingertips that keeps what it was told.
+    struct Stub {
+        u: crate::types::FingertipInput,
+        got: std::sync::Arc<std::sync::Mutex<Vec<[DVec3; 2]>>>,
+        zeroed: std::sync::Arc<AtomicU32>,
+    }
+
+    impl crate::device::HapticDevice for Stub {
+        fn name(&self) -> &str {
+            "stub"
+        }
+        fn read(&mut self, _dt: f64) -> Result<crate::types::FingertipInput, DeviceFault> {
+            Ok(self.u)
+        }
+        fn write_forces(&mut self, f: [DVec3; 2]) -> Result<(), DeviceFault> {
+            self.got.lock().unwrap().push(f);
+            Ok(())
+        }
+        fn zero_forces(&mut self) {
+            self.zeroed.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    #[test]
+    fn the_arm_is_the_thumb_the_hand_the_index_and_only_the_arm_is_pushed() {
+        use crate::device::HapticDevice;
+        let stub = |thumb: DVec3, index: DVec3, dir: Option<DVec3>| {
+            let got = Arc::new(std::sync::Mutex::new(Vec::new()));
+            let zeroed = Arc::new(AtomicU32::new(0));
+            let s = Stub {
+                u: crate::types::FingertipInput {
+                    thumb,
+                    index,
+                    index_dir: dir,
+                },
+                got: got.clone(),
+                zeroed: zeroed.clone(),
+            };
+            (Box::new(s), got, zeroed)
+        };
+        // One arm: its fingertips straddle its tip (0.1, 0.2, 0) by the fixed aperture.
+        let (arm, arm_got, _) = stub(DVec3::new(0.06, 0.2, 0.0), DVec3::new(0.14, 0.2, 0.0), None);
+        let (hand, hand_got, hand_zeroed) = stub(
+            DVec3::new(9.0, 9.0, 9.0),
+            DVec3::new(0.15, 0.25, 0.05),
+            Some(DVec3::NEG_Z),
+        );
+        let mut d = ArmWithTrackedIndex::new(arm, hand);
+        let u = d.read(1e-3).unwrap();
+        assert_eq!(u.thumb, DVec3::new(0.1, 0.2, 0.0));
+        assert_eq!(u.index, DVec3::new(0.15, 0.25, 0.05));
+        assert_eq!(u.index_dir, Some(DVec3::NEG_Z));
+        d.write_forces([DVec3::new(0.0, 1.0, 0.0), DVec3::new(0.0, 2.0, 0.0)])
+            .unwrap();
+        assert_eq!(
+            arm_got.lock().unwrap().as_slice(),
+            [[DVec3::new(0.0, 1.0, 0.0), DVec3::ZERO]],
+            "the arm gets the thumb's force alone"
+        );
+        assert!(
+            hand_got.lock().unwrap().is_empty(),
+            "no force for the tracked finger"
+        );
+        assert_eq!(hand_zeroed.load(Ordering::Relaxed), 1);
+    }
 }
