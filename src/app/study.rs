@@ -179,10 +179,17 @@ fn run_attempt(
     let scene = scene_for(sh.scene, opts.task, &spec.object);
     let world = World::with_assets(&scene, sh.assets.clone())?;
     let shape = scene.task.shape_for(sh.hand);
-    let adaptive = spec.condition.adaptive();
-    let mut pipeline = pipeline_for(&world, shape, adaptive);
+    // A training grasp is shaped by what the training grasps before it taught (self-sampling,
+    // §8): the force-balance correction of φ (balance.rs) is one damped, linearised step per
+    // grasp, so it converges only if each grasp is measured under the previous correction.
+    // With every training grasp on θ_d (as before), six samples held six copies of the first
+    // step and the pawn's adaptive CV stopped at −27 %.
+    let model = (spec.condition.adaptive() || spec.condition == Condition::Training)
+        .then(|| sh.models.get(&spec.object))
+        .flatten();
+    let mut pipeline = pipeline_for(&world, shape, model.is_some());
     let mut ctx = sh.contexts[&spec.object].clone();
-    if adaptive && let Some(model) = sh.models.get(&spec.object) {
+    if let Some(model) = model {
         pipeline.set_model(ctx.target, Some(model.clone()));
     }
     let haptics = spec.condition.haptics();

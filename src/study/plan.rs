@@ -204,7 +204,7 @@ pub fn plan_trial(
                 let grasp = grasp + DVec3::Y * (v.grasp_height_frac * height);
                 let grasp = stationary_height(world, k, grasp, height, grasp_axis);
                 let width = width_along(world, k, grasp, grasp_axis);
-                let open = open_for(width, reach_radius(world, k, grasp).min(0.15));
+                let open = open_for(width, descent_clearance(world, k, grasp).min(0.15));
                 let above = grasp + DVec3::Y * (0.5 * height + v.approach_height_m);
                 let mass = world.objects()[k].mass_kg;
                 let mu = world.objects()[k].friction.static_mu.max(0.2);
@@ -437,6 +437,35 @@ fn reach_radius(world: &World, k: usize, at: DVec3) -> f64 {
             let dir = DVec3::new(a.cos(), 0.0, a.sin());
             surface_from_outside(world, k, at, dir).map_or(0.0, |p| (p - at).dot(dir))
         })
+        .fold(0.0, f64::max)
+}
+
+/// The radius the open fingertip circle must clear on the way down to `at`: the largest
+/// [`reach_radius`] at any height the fingertips pass, from `at` up to the object's top. The
+/// hand descends onto the grasp point from above, so on an object wider above the grasp than
+/// at it (the hourglass: a 4 cm waist under an 8 cm top) a circle that only clears the waist
+/// lands on the top rim — every varied Task-4 hourglass trial did, the five fingertips
+/// pressing down on the cap at y = 10.5 cm, r = 4.0 cm, and the object never rose. On a
+/// prism (Task 1's block) this is the grasp height's own reach, as before.
+fn descent_clearance(world: &World, k: usize, at: DVec3) -> f64 {
+    const STEPS: usize = 16;
+    let (lo, hi) = world.objects()[k].bvh.bounds();
+    let pose = world.pose(k);
+    let top = (0..8)
+        .map(|i| {
+            pose.transform_point(DVec3::new(
+                if i & 1 == 0 { lo.x } else { hi.x },
+                if i & 2 == 0 { lo.y } else { hi.y },
+                if i & 4 == 0 { lo.z } else { hi.z },
+            ))
+            .y
+        })
+        .fold(f64::NEG_INFINITY, f64::max);
+    // Rays just below the top (a ray exactly at a flat cap's height grazes it).
+    let span = (top - 1e-4 - at.y).max(0.0);
+    (0..=STEPS)
+        .map(|i| at + DVec3::Y * (span * i as f64 / STEPS as f64))
+        .map(|p| reach_radius(world, k, p))
         .fold(0.0, f64::max)
 }
 

@@ -108,7 +108,8 @@ pub enum Condition {
     Adaptive,
     /// Task 4: the default shape θ_d.
     Default,
-    /// Task 4's training grasps (θ_d, haptics on): they supply the samples.
+    /// Task 4's training grasps (haptics on): they supply the samples; each is shaped by the
+    /// model of the training grasps before it (the first by θ_d), and no test metric uses them.
     Training,
 }
 
