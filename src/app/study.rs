@@ -433,6 +433,24 @@ pub fn run(opts: &StudyOptions) -> Result<Report, StudyError> {
                 }
             }
         }
+        // Held out by construction: the model is frozen before any test trial runs, test
+        // trials' ticks are never given to the learner, and their variations (approach,
+        // timing, grip) are other draws than the training grasps'.
+        let trained: std::collections::BTreeSet<u64> = training
+            .iter()
+            .flat_map(|t| [t.variation_for_attempt(1), t.variation_for_attempt(2)])
+            .collect();
+        let shared_variations = protocol
+            .tests()
+            .filter(|t| {
+                trained.contains(&t.variation_for_attempt(1))
+                    || trained.contains(&t.variation_for_attempt(2))
+            })
+            .count();
+        notes.push(format!(
+            "the model was frozen after the training grasps; every test trial is held out (never sampled; {shared_variations} of {} test trials share a training grasp's variation)",
+            protocol.tests().count()
+        ));
         adaptation = Some(notes.join("; "));
     }
 

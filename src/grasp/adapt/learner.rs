@@ -1,10 +1,10 @@
 //! Self-sampling across grasps (§8): a trial's ticks → the gate's best stable stretch →
-//! force-balance correction → the object's library (merge, age) → refit → a new model for
+//! force-balance correction of φ → contact-onset correction of ρ → the object's library (merge, age) → refit → a new model for
 //! the next grasp. What a protocol calls between trials; see the module docs of `adapt`.
 
 use super::{
-    AdaptError, BalanceParams, GateParams, GatedSample, Gpr, Inserted, SampleLibrary, TargetHyper,
-    balanced, best_sample,
+    AdaptError, BalanceParams, GateParams, GatedSample, Gpr, Inserted, OnsetParams, SampleLibrary,
+    TargetHyper, balanced, best_sample, onset_balanced, onset_gaps,
 };
 use crate::types::TickRecord;
 
@@ -28,7 +28,9 @@ pub struct Learner {
     pub object: usize,
     pub gate: GateParams,
     pub balance: BalanceParams,
-    /// Correct samples toward balanced forces (off: plain gated eq 15 samples).
+    pub onset: OnsetParams,
+    /// Correct samples toward balanced forces (φ) and a together contact onset (ρ); off:
+    /// plain gated eq 15 samples.
     pub correct: bool,
     model: Option<Gpr>,
 }
@@ -42,6 +44,7 @@ impl Learner {
             object,
             gate: GateParams::default(),
             balance: BalanceParams::default(),
+            onset: OnsetParams::default(),
             correct: true,
             model,
         })
@@ -59,7 +62,11 @@ impl Learner {
             return Ok(None);
         };
         let sample = if self.correct {
-            balanced(&g, &self.balance)
+            let s = balanced(&g, &self.balance);
+            match onset_gaps(records, self.object, &self.onset) {
+                Some((at_touch, gaps)) => onset_balanced(&s, &at_touch, &gaps, &self.onset),
+                None => s,
+            }
         } else {
             g.sample
         };

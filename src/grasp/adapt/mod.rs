@@ -18,6 +18,7 @@
 //!
 //! | §5.1 "only good grasps" | [`SampleGate`], [`best_sample`]: stable, quasi-static, settled, all-in-contact, stuck stretches → one quality-weighted sample |
 //! | §5.1 "minimise the difference in grip forces" | [`balanced`]: each grasp's measured imbalance turns its sample's φ toward equal forces |
+//! | eq 15's purpose, fingers meeting the surface together | [`onset_balanced`]: each grasp's first-touch gaps correct the preshape's ρ |
 //! | §8 continuous self-sampling | [`SampleLibrary`]: merge near-duplicates, age/forget, per-target ML fit, [`Gpr::from_weighted`] |
 //! | §5 preshaping | `PipelineConfig::preshape`: θ freezes at the first touch of the adapting object |
 //!
@@ -57,6 +58,7 @@ pub mod gate;
 mod gpr;
 mod learner;
 mod library;
+pub mod onset;
 mod sample;
 mod samples;
 
@@ -70,6 +72,7 @@ pub use gpr::Gpr;
 pub use gpr::simd_path;
 pub use learner::{Learned, Learner};
 pub use library::{Inserted, LibraryEntry, LibraryParams, SampleLibrary};
+pub use onset::{OnsetParams, onset_balanced, onset_gaps};
 pub use sample::{FingerSample, FingerSamples, sample_from_compliant, take_sample};
 pub(crate) use samples::file_error;
 pub use samples::{FORMAT_NAME, FORMAT_VERSION, SampleSet, ShapingSample};
