@@ -1,6 +1,7 @@
 //! Self-sampling across grasps (§8): a trial's ticks → the gate's best stable stretch →
-//! force-balance correction of φ → contact-onset correction of ρ → the object's library (merge, age) → refit → a new model for
-//! the next grasp. What a protocol calls between trials; see the module docs of `adapt`.
+//! force-balance correction of φ → contact-onset correction of ρ → the object's library
+//! (merge, age) → refit → a new model for the next grasp. What a protocol calls between
+//! trials; see the module docs of `adapt`.
 
 use super::{
     AdaptError, BalanceParams, GateParams, GatedSample, Gpr, Inserted, OnsetParams, SampleLibrary,

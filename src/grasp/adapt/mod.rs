@@ -30,7 +30,8 @@
 //! };
 //! let mut learner = Learner::new(lib, target_index)?;   // target = index in the records
 //! for trial in trials {
-//!     let model = if trial.adaptive { learner.model() } else { None };   // Option<Gpr>
+//!     // Training grasps too: each is shaped by the grasps before it, so the corrections iterate.
+//!     let model = if trial.adaptive || trial.learn { learner.model() } else { None };
 //!     pipeline.set_model(target_index, model);           // adaptation on iff Some
 //!     let records: Vec<TickRecord> = run(trial);         // the trial's ticks
 //!     // Learn only from trials that are not measured (or measure only trials after the
