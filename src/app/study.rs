@@ -179,10 +179,17 @@ fn run_attempt(
     let scene = scene_for(sh.scene, opts.task, &spec.object);
     let world = World::with_assets(&scene, sh.assets.clone())?;
     let shape = scene.task.shape_for(sh.hand);
-    let adaptive = spec.condition.adaptive();
-    let mut pipeline = pipeline_for(&world, shape, adaptive);
+    // A training grasp is shaped by what the training grasps before it taught (self-sampling,
+    // §8): the force-balance correction of φ (balance.rs) is one damped, linearised step per
+    // grasp, so it converges only if each grasp is measured under the previous correction.
+    // With every training grasp on θ_d (as before), six samples held six copies of the first
+    // step and the pawn's adaptive CV stopped at −27 %.
+    let model = (spec.condition.adaptive() || spec.condition == Condition::Training)
+        .then(|| sh.models.get(&spec.object))
+        .flatten();
+    let mut pipeline = pipeline_for(&world, shape, model.is_some());
     let mut ctx = sh.contexts[&spec.object].clone();
-    if adaptive && let Some(model) = sh.models.get(&spec.object) {
+    if let Some(model) = model {
         pipeline.set_model(ctx.target, Some(model.clone()));
     }
     let haptics = spec.condition.haptics();
@@ -426,6 +433,24 @@ pub fn run(opts: &StudyOptions) -> Result<Report, StudyError> {
                 }
             }
         }
+        // Held out by construction: the model is frozen before any test trial runs, test
+        // trials' ticks are never given to the learner, and their variations (approach,
+        // timing, grip) are other draws than the training grasps'.
+        let trained: std::collections::BTreeSet<u64> = training
+            .iter()
+            .flat_map(|t| [t.variation_for_attempt(1), t.variation_for_attempt(2)])
+            .collect();
+        let shared_variations = protocol
+            .tests()
+            .filter(|t| {
+                trained.contains(&t.variation_for_attempt(1))
+                    || trained.contains(&t.variation_for_attempt(2))
+            })
+            .count();
+        notes.push(format!(
+            "the model was frozen after the training grasps; every test trial is held out (never sampled; {shared_variations} of {} test trials share a training grasp's variation)",
+            protocol.tests().count()
+        ));
         adaptation = Some(notes.join("; "));
     }
 

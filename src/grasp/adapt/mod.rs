@@ -18,6 +18,7 @@
 //!
 //! | §5.1 "only good grasps" | [`SampleGate`], [`best_sample`]: stable, quasi-static, settled, all-in-contact, stuck stretches → one quality-weighted sample |
 //! | §5.1 "minimise the difference in grip forces" | [`balanced`]: each grasp's measured imbalance turns its sample's φ toward equal forces |
+//! | eq 15's purpose, fingers meeting the surface together | [`onset_balanced`]: each grasp's first-touch gaps correct the preshape's ρ |
 //! | §8 continuous self-sampling | [`SampleLibrary`]: merge near-duplicates, age/forget, per-target ML fit, [`Gpr::from_weighted`] |
 //! | §5 preshaping | `PipelineConfig::preshape`: θ freezes at the first touch of the adapting object |
 //!
@@ -29,7 +30,8 @@
 //! };
 //! let mut learner = Learner::new(lib, target_index)?;   // target = index in the records
 //! for trial in trials {
-//!     let model = if trial.adaptive { learner.model() } else { None };   // Option<Gpr>
+//!     // Training grasps too: each is shaped by the grasps before it, so the corrections iterate.
+//!     let model = if trial.adaptive || trial.learn { learner.model() } else { None };
 //!     pipeline.set_model(target_index, model);           // adaptation on iff Some
 //!     let records: Vec<TickRecord> = run(trial);         // the trial's ticks
 //!     // Learn only from trials that are not measured (or measure only trials after the
@@ -57,6 +59,7 @@ pub mod gate;
 mod gpr;
 mod learner;
 mod library;
+pub mod onset;
 mod sample;
 mod samples;
 
@@ -70,6 +73,7 @@ pub use gpr::Gpr;
 pub use gpr::simd_path;
 pub use learner::{Learned, Learner};
 pub use library::{Inserted, LibraryEntry, LibraryParams, SampleLibrary};
+pub use onset::{OnsetParams, onset_balanced, onset_gaps};
 pub use sample::{FingerSample, FingerSamples, sample_from_compliant, take_sample};
 pub(crate) use samples::file_error;
 pub use samples::{FORMAT_NAME, FORMAT_VERSION, SampleSet, ShapingSample};
