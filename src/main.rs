@@ -175,6 +175,9 @@ struct RunArgs {
     /// (its model shapes the hand from the first frame).
     #[arg(long, value_name = "FILE")]
     samples: Option<PathBuf>,
+    /// Record a take from the first tick (into --takes; the record button stops it).
+    #[arg(long)]
+    record: bool,
     /// Haptic arms (`--device phantom` / `dhd`).
     #[command(flatten)]
     arms: graspxr::app::arms::ArmArgs,
@@ -437,6 +440,7 @@ fn run_live(args: RunArgs) -> Result<()> {
         exit_after_frames: args.exit_after_frames,
         report: args.report,
         samples: args.samples,
+        record: args.record,
     };
     let summary = graspxr::app::run::run(opts)?;
     eprintln!("{summary}");

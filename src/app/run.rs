@@ -28,6 +28,9 @@ pub struct RunOptions {
     pub report: Option<PathBuf>,
     /// `--samples FILE`: the shaping samples of one of the scene's objects, loaded at start.
     pub samples: Option<PathBuf>,
+    /// `--record`: record a take from the first tick (a haptic arm's session runs from the
+    /// moment the arms are opened, before the headset or window shows it).
+    pub record: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -80,6 +83,7 @@ pub fn run(opts: RunOptions) -> Result<String, RunError> {
                     api_layers: Vec::new(),
                     fingertips: Some(choice.fingertips),
                     arms: choice.arms,
+                    record: opts.record,
                 },
             )?;
             let v = r
@@ -120,6 +124,7 @@ pub fn run(opts: RunOptions) -> Result<String, RunError> {
                 report: opts.report,
                 fingertips: Some(choice.fingertips),
                 arms: choice.arms,
+                record: opts.record,
             })?;
             let v = r
                 .validation

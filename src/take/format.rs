@@ -172,6 +172,16 @@ impl TakeWriter {
         Ok(())
     }
 
+    /// Writes the frames buffered so far as a (short) chunk and syncs it, so a crash from
+    /// now on loses nothing before this point: called when something went wrong (a device
+    /// fault), where the next second is the likeliest to be lost. Nothing when none are.
+    pub fn flush(&mut self) -> Result<(), TakeError> {
+        if self.pending_frames > 0 {
+            self.write_chunk(0)?;
+        }
+        Ok(())
+    }
+
     /// Writes the buffered frames and the end marker, and syncs the file.
     pub fn finish(mut self) -> Result<TakeStats, TakeError> {
         self.finished = true;

@@ -22,7 +22,9 @@ pub mod samples_file;
 pub use export_csv::{DEFAULT_CSV_RATE_HZ, csv_columns, export_csv};
 pub use export_gltf::{ObjectTrack, export_glb};
 pub use format::{FORMAT_VERSION, MAGIC, Take, TakeOptions, TakeReader, TakeWriter};
-pub use recorder::{Recorder, RecorderEvent, RecorderStats, SessionRecorder, TakeOpener};
+pub use recorder::{
+    Recorder, RecorderEvent, RecorderStats, SessionRecorder, TakeFlusher, TakeOpener,
+};
 
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;

@@ -48,6 +48,8 @@ pub enum RecorderEvent {
 
 enum Ctl {
     Begin(TakeOpener),
+    /// Write what is buffered of the open take now ([`TakeWriter::flush`]).
+    Flush,
     End,
     Quit,
 }
@@ -110,6 +112,18 @@ impl Recorder {
     }
 }
 
+/// Asks a [`SessionRecorder`] to put its open take's buffered frames on disk, from any
+/// thread (the arms' fault watcher).
+#[derive(Clone, Debug)]
+pub struct TakeFlusher(mpsc::Sender<Ctl>);
+
+impl TakeFlusher {
+    /// `false` when the recorder thread has ended.
+    pub fn flush(&self) -> bool {
+        self.0.send(Ctl::Flush).is_ok()
+    }
+}
+
 /// The recorder thread of a live session: drains the ring for as long as the session runs
 /// and writes the records that arrive between [`Self::begin`] and [`Self::end`] to a take.
 /// Results arrive as [`RecorderEvent`]s ([`Self::try_event`], [`Self::wait_event`]).
@@ -150,6 +164,19 @@ impl SessionRecorder {
     /// every `end` gets exactly one answer.
     pub fn end(&self) -> Result<(), TakeError> {
         self.ctl.send(Ctl::End).map_err(|_| self.lost())
+    }
+
+    /// Writes the open take's buffered frames, drained up to now, to disk without ending
+    /// it (a fault: the frames up to it then survive a crash). Not answered; a failure
+    /// shows at the take's end, like any write failure.
+    pub fn flush(&self) -> Result<(), TakeError> {
+        self.ctl.send(Ctl::Flush).map_err(|_| self.lost())
+    }
+
+    /// A handle that asks for [`Self::flush`] from another thread (nothing when no take is
+    /// open then).
+    pub fn flusher(&self) -> TakeFlusher {
+        TakeFlusher(self.ctl.clone())
     }
 
     /// The next event, if one has arrived.
@@ -258,6 +285,14 @@ impl Drain {
                         Err(e) => RecorderEvent::StartFailed(e),
                     };
                     let _ = self.events.send(event);
+                }
+                Some(Ctl::Flush) => {
+                    if let Some(t) = &mut self.take
+                        && t.failed.is_none()
+                        && let Err(e) = t.writer.flush()
+                    {
+                        t.failed = Some(e);
+                    }
                 }
                 Some(Ctl::End) => {
                     let done = self.finish_take();

@@ -55,6 +55,9 @@ pub struct DesktopOptions {
     pub fingertips: Option<crate::app::device_choice::Fingertips>,
     /// The arms' configuration, for a real haptic arm.
     pub arms: Option<crate::app::arms::ArmSettings>,
+    /// `--record`: a take records from the session's first tick (the panel's Record button
+    /// stops it).
+    pub record: bool,
 }
 
 /// What a desktop run did, for the report file and the exit line.
@@ -170,6 +173,9 @@ pub fn run(opts: DesktopOptions) -> Result<DesktopReport, DesktopError> {
     let interrupted = Arc::new(AtomicBool::new(false));
     crate::app::interrupt::subscribe(interrupted.clone());
     session.model.display = opts.display;
+    if opts.record {
+        session.apply(vec![crate::ui::UiAction::StartRecording]);
+    }
     let clutch = session.clutch_key();
     let driver = FrameDriver::new(
         session,

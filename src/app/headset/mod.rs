@@ -89,6 +89,9 @@ pub struct HeadsetOptions {
     pub fingertips: Option<crate::app::device_choice::Fingertips>,
     /// The arms' configuration, for a real haptic arm.
     pub arms: Option<crate::app::arms::ArmSettings>,
+    /// `--record`: a take records from the session's first tick, before the headset shows
+    /// anything (the record button stops it).
+    pub record: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -178,12 +181,15 @@ impl Headset {
         }
 
         // The device and the live session.
-        let (live, feed): (LiveSession, Option<XrFeed>) = start_session(
+        let (mut live, feed): (LiveSession, Option<XrFeed>) = start_session(
             &opts.live,
             opts.fingertips.unwrap_or(opts.device.into()),
             opts.world_from_stage,
             opts.arms.as_ref(),
         )?;
+        if opts.record {
+            live.apply(vec![crate::ui::UiAction::StartRecording]);
+        }
 
         // Graphics.
         let (w, h) = opts
@@ -444,6 +450,7 @@ impl Headset {
         report.recording = live.model.recording;
         report.loop_rate_hz = live.model.status.rate_hz;
         report.last_error = live.last_error.clone();
+        report.arm_faults = live.arm_faults.clone();
         report.widgets = live
             .model
             .widget_rects

@@ -71,6 +71,9 @@ pub struct HeadsetReport {
     pub loop_rate_hz: f64,
     pub seconds: f64,
     pub last_error: Option<String>,
+    /// Every haptic-arm fault line shown, in order (one per fault: a fault that persists,
+    /// such as an unplugged arm, is one line).
+    pub arm_faults: Vec<String>,
 }
 
 #[derive(Clone, Debug, Default, serde::Serialize)]

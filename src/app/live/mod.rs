@@ -22,7 +22,8 @@
 //! built reaches the real-time loop through `Command::SetModel` (moved, prebuilt); the
 //! model it replaces comes back on the retire ring and is dropped here.
 
-pub mod files;
+pub mod arm_faults;
+mod files;
 pub mod loop_client;
 pub mod recording;
 pub mod review;
@@ -36,6 +37,7 @@ pub use shaping::{FitJob, spawn_fit};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use self::arm_faults::ArmFaultWatcher;
 use self::files::{FileError, FileJob, FileResult, FileWorker, TakeRole};
 use self::loop_client::{LoopClient, LoopError};
 use self::recording::{Recording, RecordingError, RecordingEvent};
@@ -154,6 +156,8 @@ pub struct LiveSession {
     /// Last thing that went wrong (shown by the window's status line), one line.
     pub last_error: Option<String>,
     arm: Option<ArmLink>,
+    /// Shows the arm's faults as they happen (not once per frame) and flushes the take.
+    arm_watch: Option<ArmFaultWatcher>,
     /// Every arm fault line shown so far, in order (reports, tests).
     pub arm_faults: Vec<String>,
 }
@@ -196,6 +200,12 @@ impl LiveSession {
         let tick = setup::arm_tick(&scene, hand, device, scale)?;
         let mut session = Self::from_tick(opts, scene, hand, tick, None)?;
         session.model.status.device = label;
+        let watch = ArmFaultWatcher::spawn(link.faults.clone(), session.recording.flusher())
+            .map_err(|e| DemoError::Io {
+                path: "arm fault thread".into(),
+                why: e.to_string(),
+            })?;
+        session.arm_watch = Some(watch);
         session.arm = Some(link);
         Ok(session)
     }
@@ -313,6 +323,7 @@ impl LiveSession {
             takes_dir: opts.takes_dir.clone(),
             last_error: None,
             arm: None,
+            arm_watch: None,
             arm_faults: Vec::new(),
         })
     }
@@ -370,17 +381,15 @@ impl LiveSession {
         self.poll_arm();
     }
 
-    /// A haptic arm's new faults become the status line (and go to stderr once per change).
+    /// A haptic arm's faults, shown on stderr as they happened ([`arm_faults`]: which also
+    /// put the take on disk at each), become the status line.
     fn poll_arm(&mut self) {
-        let Some(arm) = &mut self.arm else {
+        let Some(watch) = &self.arm_watch else {
             return;
         };
-        for line in arm.faults.new_faults() {
-            if self.arm_faults.last() != Some(&line) {
-                eprintln!("graspxr run: {line}");
-                self.arm_faults.push(line.clone());
-            }
-            self.last_error = Some(line);
+        for line in watch.take_new() {
+            self.last_error = Some(line.clone());
+            self.arm_faults.push(line);
         }
     }
 
@@ -669,7 +678,11 @@ impl LiveSession {
                 why: other.to_string(),
             },
         });
-        // The arm is closed with the loop (zero force, scheduler stopped): its figures now.
+        // The arm is closed with the loop (zero force, scheduler stopped): its last faults
+        // and its figures now.
+        if let Some(w) = &mut self.arm_watch {
+            w.stop();
+        }
         self.poll_arm();
         if let Some(servo) = self.arm.as_ref().and_then(|a| a.servo.as_ref()) {
             eprintln!("graspxr run: {}", servo.summary());

@@ -99,6 +99,12 @@ impl Recording {
         Ok(())
     }
 
+    /// Puts what the open take has buffered on disk now, from another thread (the arms'
+    /// fault watcher: after a fault, so a crash that follows loses nothing recorded before).
+    pub fn flusher(&self) -> crate::take::TakeFlusher {
+        self.recorder.flusher()
+    }
+
     /// A take is being recorded (or opened), as far as this side knows.
     pub fn is_open(&self) -> bool {
         self.open

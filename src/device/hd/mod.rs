@@ -32,6 +32,48 @@ use super::{DeviceFault, HapticDevice};
 use crate::types::FingertipInput;
 use crate::types::fault::ArmFault;
 
+/// Communication errors on one arm for this long, without a good tick between: the arm is
+/// gone (unplugged, its driver dead), not glitching. A transient error lasts a tick or a few.
+pub const LOST_AFTER_S: f64 = 0.1;
+/// How fast, and how far (each finger), the hand opens when an arm is lost mid-grasp.
+const RELEASE_SPEED_M_S: f64 = 0.1;
+const RELEASE_OPEN_M: f64 = 0.04;
+
+/// The grasp ended by a lost arm: the fingertips were frozen at the last good reading and
+/// open from there along the thumb → index axis, so the hand lets go of what it held
+/// instead of holding it in the air for the rest of the session (the forces are already
+/// zero: every servo tick of a lost arm faults). Latched for the session: a replugged
+/// Phantom needs `hdInitDevice` again, so the fault's message says restart.
+#[derive(Clone, Copy, Debug)]
+struct Release {
+    from: FingertipInput,
+    axis: DVec3,
+    opened_m: f64,
+}
+
+impl Release {
+    fn new(from: FingertipInput) -> Self {
+        let axis = (from.index - from.thumb)
+            .try_normalize()
+            .unwrap_or(DVec3::X);
+        Self {
+            from,
+            axis,
+            opened_m: 0.0,
+        }
+    }
+
+    fn step(&mut self, dt: f64) -> FingertipInput {
+        self.opened_m = (self.opened_m + RELEASE_SPEED_M_S * dt).min(RELEASE_OPEN_M);
+        let d = self.opened_m * self.axis;
+        FingertipInput {
+            thumb: self.from.thumb - d,
+            index: self.from.index + d,
+            index_dir: self.from.index_dir,
+        }
+    }
+}
+
 /// Names the vendor's dual-device configuration gives two arms (Touch_Setup).
 pub const DEFAULT_THUMB: &str = "PHANToM 1";
 pub const DEFAULT_INDEX: &str = "PHANToM 2";
@@ -309,6 +351,11 @@ pub struct HdArms {
     stall_s: f64,
     pointing: Option<Box<dyn PointingSource>>,
     closed: bool,
+    /// Per arm: servo time of the first of an unbroken run of communication errors.
+    comm_since: [Option<f64>; 2],
+    /// The last reading given to the loop (where a release starts from).
+    last_input: Option<FingertipInput>,
+    release: Option<Release>,
 }
 
 impl HdArms {
@@ -473,6 +520,9 @@ impl HdArms {
             stall_s: opts.stall.servo_gap.as_secs_f64(),
             pointing,
             closed: false,
+            comm_since: [None; 2],
+            last_input: None,
+            release: None,
         };
         let t0 = Instant::now();
         while !me.samples.update() || me.samples.read().seq == 0 {
@@ -616,9 +666,25 @@ impl HapticDevice for HdArms {
         let dt = gap.clamp(0.0, 0.01);
         self.last_seq = s.seq;
         self.last_t_s = s.t_s;
-        if let Some((_, f)) = s.fault {
+        if let Some((arm, f)) = s.fault {
             self.rearm = true;
-            return Err(f);
+            if matches!(f, DeviceFault::Arm(ArmFault::CommError { .. })) {
+                let since = *self.comm_since[arm.min(1)].get_or_insert(s.t_s);
+                if self.release.is_none()
+                    && s.t_s - since >= LOST_AFTER_S
+                    && let Some(u) = self.last_input
+                {
+                    self.release = Some(Release::new(u));
+                }
+            }
+            return match &mut self.release {
+                Some(r) => Ok(r.step(dt)),
+                None => Err(f),
+            };
+        }
+        self.comm_since = [None; 2];
+        if let Some(r) = &mut self.release {
+            return Ok(r.step(dt));
         }
         let n = self.arms;
         let held =
@@ -632,12 +698,12 @@ impl HapticDevice for HdArms {
         self.clutched = c.engaged;
         self.rearm |= c.released;
         let dir = self.pointing.as_mut().and_then(|p| p.direction());
-        if n == 2 {
-            Ok(FingertipInput {
+        let u = if n == 2 {
+            FingertipInput {
                 thumb: s.position_m[0] + self.base[0] + c.offset,
                 index: s.position_m[1] + self.base[1] + c.offset,
                 index_dir: dir,
-            })
+            }
         } else {
             // One arm: the stylus's X axis is thumb → index; button 1 closes the pinch.
             let closing = s.buttons[0] & ffi::HD_DEVICE_BUTTON_1 != 0;
@@ -653,12 +719,14 @@ impl HapticDevice for HdArms {
                 .unwrap_or(DVec3::X);
             let centre = raw_centre + c.offset;
             let half = 0.5 * self.aperture_m * axis;
-            Ok(FingertipInput {
+            FingertipInput {
                 thumb: centre - half,
                 index: centre + half,
                 index_dir: dir,
-            })
-        }
+            }
+        };
+        self.last_input = Some(u);
+        Ok(u)
     }
 
     fn write_forces(&mut self, forces: [DVec3; 2]) -> Result<(), DeviceFault> {
