@@ -291,3 +291,32 @@ fn csv_resamples_nearest_previous_at_100_hz() {
     }
     assert_eq!(count, rows);
 }
+
+#[test]
+fn a_flush_puts_a_part_chunk_on_disk_and_the_take_goes_on() {
+    // What `graspxr run` does when an arm faults: the frames so far are on disk at once (a
+    // crash then loses nothing before the fault), and the take carries on recording.
+    let frames = records(900, 11);
+    let path = temp_path("flush.take");
+    let mut w = TakeWriter::create(&path, &header()).expect("create take");
+    for r in &frames[..700] {
+        w.append(r).unwrap();
+    }
+    w.flush().unwrap();
+    w.flush().unwrap(); // nothing buffered: no empty chunk
+    // The file as a crash now would leave it.
+    let crashed = temp_path("flush-crashed.take");
+    std::fs::copy(&path, &crashed).unwrap();
+    let early = Take::open(&crashed).expect("the flushed take loads");
+    assert_eq!(early.frames.len(), 700, "every frame before the flush");
+    assert!(frames.iter().zip(&early.frames).all(|(a, b)| same(a, b)));
+    for r in &frames[700..] {
+        w.append(r).unwrap();
+    }
+    let stats = w.finish().unwrap();
+    assert_eq!((stats.frames, stats.chunks), (900, 2));
+    let take = Take::open(&path).unwrap();
+    assert!(!take.truncated);
+    assert_eq!(take.frames.len(), 900);
+    assert!(frames.iter().zip(&take.frames).all(|(a, b)| same(a, b)));
+}

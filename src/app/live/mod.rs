@@ -22,8 +22,8 @@
 //! built reaches the real-time loop through `Command::SetModel` (moved, prebuilt); the
 //! model it replaces comes back on the retire ring and is dropped here.
 
-pub mod arm_faults;
-mod files;
+mod arm_faults;
+pub mod files;
 pub mod loop_client;
 pub mod recording;
 pub mod review;
