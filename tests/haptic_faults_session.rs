@@ -99,7 +99,8 @@ const SERVO_HZ: f64 = 1500.0;
 /// "Zero force within 2 ms" on the fake's servo clock: 3 ticks at 1.5 kHz.
 const ZERO_WITHIN_S: f64 = 0.002;
 
-/// Both arms pushed just before the fault (so the check below means something) and render
+/// The arms pushed in the third of a second before the fault (so the check below means
+/// something; a starved loop misses answers, and the servo then sends zero, for stretches) and render
 /// zero within [`ZERO_WITHIN_S`] of it on the servo clock: at a servo tick either a zero
 /// force is committed, or no frame is (the fake renders zero then: a comm error's frame, the
 /// ticks of a servo stall). Returns the slowest arm's delay in servo seconds and in wall
@@ -118,7 +119,7 @@ fn assert_both_zeroed(log: &[LogLine], fault: &LogLine, what: &str) -> (f64, f64
                 .filter(move |l| l.device == dev && l.force.is_some())
         };
         let before = mine()
-            .filter(|l| l.tick + 150 >= fault.tick && l.tick < fault.tick)
+            .filter(|l| l.tick + 500 >= fault.tick && l.tick < fault.tick)
             .map(|l| norm(l.force.unwrap()))
             .fold(0.0, f64::max);
         pushed = pushed.max(before);
@@ -143,7 +144,7 @@ fn assert_both_zeroed(log: &[LogLine], fault: &LogLine, what: &str) -> (f64, f64
     }
     assert!(
         pushed > 0.005,
-        "{what}: the arms pushed only {pushed:.3} N in the 100 ms before the fault: the check would be empty"
+        "{what}: the arms pushed only {pushed:.3} N in the 500 servo ticks before the fault: the check would be empty"
     );
     worst
 }
@@ -188,7 +189,7 @@ struct Session {
 }
 
 impl Session {
-    fn start(name: &str, exit_at: f64, faults: &str, args: &[&str]) -> Session {
+    fn start(name: &str, exit_at: f64, args: &[&str], env: &[(&str, &str)]) -> Session {
         let dir = scratch(name);
         let runtime = manifest(&dir);
         let script = dir.join("xr-script.toml");
@@ -204,8 +205,6 @@ impl Session {
         cmd.args([
             "run",
             "--headset",
-            "--device",
-            "phantom",
             "--hand",
             "pinch",
             "--no-calibration",
@@ -221,13 +220,14 @@ impl Session {
         .env("XDG_CACHE_HOME", dir.join("cache"))
         .env("XDG_RUNTIME_DIR", &xdg)
         .env("GRASPXR_HD_LIBRARY", fake_hd())
-        .env("GRASPXR_DHD_LIBRARY", dir.join("no-such-lib.so"))
+        .env("GRASPXR_DHD_LIBRARY", target_dir().join("libdhd.so"))
         .env("XR_RUNTIME_JSON", &runtime)
         .env("GRASPXR_XR_SCRIPT", &script)
         .env("GRASPXR_XR_OUT", dir.join("xr-out"))
         .env("FAKEHD_SCRIPT", repo("fake-hd/scripts/lift-block.toml"))
         .env("FAKEHD_LOG", &log)
-        .env("FAKEHD_FAULTS", faults)
+        .env("FAKEDHD_LOG", &log)
+        .envs(env.iter().copied())
         .env_remove("FAKEHD_STEPPED")
         .env_remove("FAKEHD_DEVICES")
         .env("RUST_LOG", "warn")
@@ -383,11 +383,17 @@ fn every_fault_mid_grasp_zeroes_both_arms_and_an_unplug_ends_the_grasp_keeping_t
             format!("{dev}:{kind}@{at}{extra}")
         })
         .collect();
+    let faults = faults.join(",");
     let mut s = Session::start(
         "faults-session-all",
         13.5,
-        &faults.join(","),
-        &["--gimbal", "assets/devices/gimbal-example.toml"],
+        &[
+            "--device",
+            "phantom",
+            "--gimbal",
+            "assets/devices/gimbal-example.toml",
+        ],
+        &[("FAKEHD_FAULTS", &faults)],
     );
     let status = s.wait(Duration::from_secs(240));
     let err = s.stderr();
@@ -539,8 +545,8 @@ fn warm_motors_mid_grasp_then_a_crash_keeps_the_take_up_to_the_fault() {
     let mut s = Session::start(
         "faults-session-warm-crash",
         20.0,
-        "PHANToM 2:warm-motors@5.2+1.0",
-        &[],
+        &["--device", "phantom"],
+        &[("FAKEHD_FAULTS", "PHANToM 2:warm-motors@5.2+1.0")],
     );
     s.wait_for_line("PHANToM 2: motors are warm", Duration::from_secs(180));
     // The fake writes its log every 20 ms: wait until it holds the fault and what follows
@@ -603,4 +609,64 @@ fn warm_motors_mid_grasp_then_a_crash_keeps_the_take_up_to_the_fault() {
         warm.t,
         take.frames.len()
     );
+}
+
+#[test]
+fn a_force_dimension_arm_zeroes_on_a_comm_error_and_an_unplug_mid_grasp() {
+    // fake-dhd's fault kinds: a communication error while the block is held, then the USB
+    // cable pulled while it is being set down. No servo thread there: the loop's own call
+    // that meets the fault zeroes the force, on the fake's clock (wall time from open).
+    let dir = scratch("faults-session-dhd-script");
+    let script = dir.join("lift-faults.toml");
+    let mut text = std::fs::read_to_string(repo("fake-dhd/scripts/lift-block.toml")).unwrap();
+    text.push_str(
+        "\n[[device.fault]]\nat_s = 6.0\nkind = \"comm-error\"\n\
+         \n[[device.fault]]\nat_s = 8.2\nkind = \"unplug\"\n",
+    );
+    std::fs::write(&script, text).unwrap();
+    let script = script.to_str().unwrap().to_string();
+    let mut s = Session::start(
+        "faults-session-dhd",
+        13.5,
+        &["--device", "dhd"],
+        &[("FAKEDHD_SCRIPT", &script)],
+    );
+    let status = s.wait(Duration::from_secs(240));
+    let err = s.stderr();
+    assert!(status.success(), "{status}:\n{err}");
+    let log = read_log(&s.log);
+    for kind in ["comm-error", "unplug"] {
+        let f = fired(&log, "omega.7", kind);
+        let before = log
+            .iter()
+            .filter(|l| l.force.is_some() && l.t < f.t && l.t > f.t - 0.1)
+            .map(|l| norm(l.force.unwrap()))
+            .fold(0.0, f64::max);
+        assert!(
+            before > 0.005,
+            "{kind}: the arm pushed only {before} N before it"
+        );
+        let zero = log
+            .iter()
+            .find(|l| l.t >= f.t && l.force.is_some_and(|x| norm(x) == 0.0))
+            .unwrap_or_else(|| panic!("{kind}: no zero force after the fault"));
+        assert!(
+            zero.t - f.t <= ZERO_WITHIN_S,
+            "{kind}: zero {:.2} ms after the fault",
+            (zero.t - f.t) * 1e3
+        );
+        eprintln!("dhd {kind}: zero after {:.3} ms", (zero.t - f.t) * 1e3);
+    }
+    let unplug = fired(&log, "omega.7", "unplug");
+    for l in log.iter().filter(|l| l.t > unplug.t + 0.002) {
+        if let Some(f) = l.force {
+            assert_eq!(norm(f), 0.0, "pushed at {:.3} s after the unplug", l.t);
+        }
+    }
+    // Two faults 2.2 s apart with the same message: two lines, not one per loop tick.
+    let shown = lines_with(&err, "omega.7: communication error");
+    assert_eq!(shown.len(), 2, "{err}");
+    let take = s.take();
+    assert!(!take.truncated);
+    assert_gapless(&take);
 }

@@ -7,13 +7,16 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use crate::device::arm::FaultWatch;
 use crate::take::TakeFlusher;
 
 /// How often the board is read: faults a few milliseconds apart still get a line each.
 const POLL: Duration = Duration::from_millis(2);
+/// The same fault on the same device is one line while it keeps recurring (an unplugged arm
+/// faults every servo tick); after this long without it, it is a new fault and a new line.
+const REPEAT_AFTER: Duration = Duration::from_secs(1);
 
 /// The watcher thread: prints each new fault line to stderr once (a fault that persists,
 /// such as an unplugged arm faulting every servo tick, is one line), asks the recorder to put
@@ -33,18 +36,25 @@ impl ArmFaultWatcher {
             .spawn({
                 let (lines, stop) = (lines.clone(), stop.clone());
                 move || {
-                    // The last line shown per device (the text before ": ").
-                    let mut last: Vec<String> = Vec::new();
+                    // Per device (the text before ": "): the last line shown and when the
+                    // board last repeated it.
+                    let mut last: Vec<(String, Instant)> = Vec::new();
                     loop {
                         // Read once more after the stop, so the last faults are shown.
                         let stopping = stop.load(Ordering::Acquire);
                         let mut shown = false;
+                        let now = Instant::now();
                         for line in watch.new_faults() {
                             let device = line.split(": ").next().unwrap_or("");
                             let prev = last
                                 .iter()
-                                .position(|l| l.split(": ").next() == Some(device));
-                            if prev.is_some_and(|k| last[k] == line) {
+                                .position(|(l, _)| l.split(": ").next() == Some(device));
+                            if let Some(k) = prev
+                                && last[k].0 == line
+                                && now - last[k].1 < REPEAT_AFTER
+                            {
+                                // The same fault, still going on.
+                                last[k].1 = now;
                                 continue;
                             }
                             eprintln!("graspxr run: {line}");
@@ -53,8 +63,8 @@ impl ArmFaultWatcher {
                                 .unwrap_or_else(|e| e.into_inner())
                                 .push(line.clone());
                             match prev {
-                                Some(k) => last[k] = line,
-                                None => last.push(line),
+                                Some(k) => last[k] = (line, now),
+                                None => last.push((line, now)),
                             }
                             shown = true;
                         }
