@@ -67,6 +67,19 @@ pub enum Step {
     },
     /// Stop regulating grip and open to `aperture` over `duration`.
     Release { aperture: f64, duration: f64 },
+    /// Tap what is held on a surface (§6.2 Task 3) without knowing when it will touch: move
+    /// along `direction` at `speed` until the sensed force against the motion rises more than
+    /// `detect_n` above its running level (a 0.1 s average of the descent: a change, not an
+    /// absolute force, so the carried load does not count), then move back at `speed` to
+    /// where the step began. The reversal is the participant's closed-loop correction: it
+    /// comes one sensory delay after the sensed change (touch, or vision with its noise, which
+    /// must show the change in two successive display frames). Gives up after `timeout`.
+    Tap {
+        direction: DVec3,
+        speed: f64,
+        detect_n: f64,
+        timeout: f64,
+    },
 }
 
 /// A labelled script: the label names the task phase (for summaries and take review).
@@ -110,6 +123,13 @@ pub struct OperatorParams {
     /// (a claw's two fingers against one thumb) holds only while the table's friction takes
     /// the imbalance, and rolls off the moment the object is lifted.
     pub centering_gain: f64,
+    /// Settle in the whole horizontal plane, not only along the grasp axis: a person's hand
+    /// gives way to a sideways push of the object too. Without it a grasp whose fingers do
+    /// not oppose each other (the outer fingers of the fingertip circle, eq 5, on a cube's
+    /// corners: a net push across the grasp axis that only the table's friction takes) is
+    /// lifted unbalanced, turns in the hand and slips out. The simulated participant sets it;
+    /// the demo operator keeps the axis-only settling its recorded takes were made with.
+    pub settle_across: bool,
 }
 
 impl Default for OperatorParams {
@@ -127,6 +147,7 @@ impl Default for OperatorParams {
             grip_gain: 0.01,
             min_aperture: 0.02,
             centering_gain: 0.02,
+            settle_across: false,
         }
     }
 }
@@ -325,6 +346,11 @@ pub struct ScriptedOperator {
     /// a closed-loop step ended on what was sensed.
     reactions: [f64; 4],
     reaction_count: usize,
+    /// `Step::Tap`: running level of the sensed force, when the change was first over the
+    /// threshold, and whether the reversal has begun.
+    tap_level: Option<f64>,
+    tap_over_since: Option<f64>,
+    tap_back: bool,
 }
 
 impl ScriptedOperator {
@@ -351,6 +377,9 @@ impl ScriptedOperator {
             last_boost: f64::NEG_INFINITY,
             reactions: [f64::NAN; 4],
             reaction_count: 0,
+            tap_level: None,
+            tap_over_since: None,
+            tap_back: false,
         };
         let targets = op.targets();
         for (f, t) in op.fingers.iter_mut().zip(targets) {
@@ -434,7 +463,9 @@ impl ScriptedOperator {
                 | Step::Hold { duration }
                 | Step::Slide { duration, .. }
                 | Step::Release { duration, .. } => *duration,
-                Step::Close { timeout, .. } | Step::Press { timeout, .. } => *timeout,
+                Step::Close { timeout, .. }
+                | Step::Press { timeout, .. }
+                | Step::Tap { timeout, .. } => *timeout,
             })
             .sum()
     }
@@ -604,6 +635,12 @@ impl ScriptedOperator {
                 self.centre -= n * (0.02 * err * dt);
                 self.step_time >= duration
             }
+            Step::Tap {
+                direction,
+                speed,
+                detect_n,
+                timeout,
+            } => self.tap(direction, speed, detect_n, timeout, dt),
             Step::Release { aperture, duration } => {
                 self.grip = None;
                 self.comply = DVec3::ZERO;
@@ -616,9 +653,14 @@ impl ScriptedOperator {
         if self.grip.is_some() || matches!(step, Step::Close { .. }) {
             let e = self.axis();
             let felt = self.felt();
-            let net = (felt[0] + felt[1]).dot(e);
+            let sum = felt[0] + felt[1];
+            let net = if self.params.settle_across {
+                DVec3::new(sum.x, 0.0, sum.z)
+            } else {
+                e * sum.dot(e)
+            };
             if net.is_finite() {
-                self.comply += e * (self.params.centering_gain * net * dt);
+                self.comply += net * (self.params.centering_gain * dt);
                 self.comply = self.comply.clamp_length_max(0.05);
             }
         }
@@ -630,11 +672,48 @@ impl ScriptedOperator {
                 (self.aperture - self.params.grip_gain * err * dt).max(self.params.min_aperture);
         }
         if done {
+            self.tap_level = None;
+            self.tap_over_since = None;
+            self.tap_back = false;
             self.step += 1;
             self.step_time = 0.0;
             self.from_centre = self.centre;
             self.from_aperture = self.aperture;
         }
+    }
+
+    /// One tick of `Step::Tap`; true when the step is done.
+    fn tap(&mut self, direction: DVec3, speed: f64, detect_n: f64, timeout: f64, dt: f64) -> bool {
+        let d = direction.normalize_or_zero();
+        if self.tap_back {
+            // The correction: back to where the tap began, at the tapping speed.
+            let to_go = (self.from_centre - self.centre).dot(-d);
+            let stepped = (speed * dt).min(to_go.max(0.0));
+            self.centre -= d * stepped;
+            return to_go <= speed * dt || self.step_time >= timeout;
+        }
+        let felt = self.felt_against(d);
+        let level = *self.tap_level.get_or_insert(felt);
+        // Vision must show the change over two display frames (its noise is redrawn per
+        // frame); touch is noise-free here, so one sample suffices.
+        let persist = match self.senses.as_deref() {
+            Some(s) if !self.feedback => 1.5 * s.p.frame_s,
+            _ => 0.0,
+        };
+        if felt - level > detect_n {
+            let since = *self.tap_over_since.get_or_insert(self.time);
+            if self.time - since >= persist {
+                self.note_reaction();
+                self.tap_back = true;
+                return false;
+            }
+        } else {
+            self.tap_over_since = None;
+            let a = (dt / 0.1).min(1.0);
+            self.tap_level = Some(level + a * (felt - level));
+        }
+        self.centre += d * (speed * dt);
+        self.step_time >= timeout
     }
 
     /// The squeeze to keep now: `base` (set on closing), or with a [`GripPolicy`] the felt

@@ -98,6 +98,9 @@ pub struct ParticipantParams {
     pub slip_boost: Range,
     /// Felt force a "light" scratch aims at, N.
     pub light_touch_n: Range,
+    /// Task 3: the change of the sensed vertical force, as a fraction of the expected felt
+    /// load of the carried block, that the participant notices as the block touching down.
+    pub tap_detect_frac: Range,
 }
 
 impl Default for ParticipantParams {
@@ -122,6 +125,7 @@ impl Default for ParticipantParams {
             friction_prior: Range::new(0.4, 0.8),
             slip_boost: Range::new(0.1, 0.3),
             light_touch_n: Range::new(0.2, 0.4),
+            tap_detect_frac: Range::new(0.1, 0.25),
         }
     }
 }
@@ -160,6 +164,7 @@ pub struct TrialVariation {
     pub friction_prior: f64,
     pub slip_boost: f64,
     pub light_touch_n: f64,
+    pub tap_detect_frac: f64,
 }
 
 impl TrialVariation {
@@ -189,6 +194,7 @@ impl TrialVariation {
             friction_prior: 1.0,
             slip_boost: 0.0,
             light_touch_n: 0.3,
+            tap_detect_frac: 0.2,
         }
     }
 
@@ -234,6 +240,7 @@ impl TrialVariation {
         let params = OperatorParams {
             scale: config.grasper.scale,
             grasp_axis: plan.grasp_axis,
+            settle_across: self.varied,
             ..OperatorParams::default()
         };
         let mut op = ScriptedOperator::new(
@@ -305,6 +312,7 @@ impl Participant {
         let friction_prior = p.friction_prior.draw(&mut rng);
         let slip_boost = p.slip_boost.draw(&mut rng);
         let light_touch_n = p.light_touch_n.draw(&mut rng);
+        let tap_detect_frac = p.tap_detect_frac.draw(&mut rng);
         TrialVariation {
             seed: self.seed,
             task,
@@ -333,6 +341,7 @@ impl Participant {
             friction_prior,
             slip_boost,
             light_touch_n,
+            tap_detect_frac,
         }
     }
 }

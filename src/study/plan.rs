@@ -292,7 +292,33 @@ pub fn plan_trial(
                                 aperture: open,
                                 duration: 1.0 * t,
                             },
-                        )
+                        );
+                    if v.varied {
+                        // A participant taps without a timed plan for the touch-down: it
+                        // lowers the block until it senses the change (touch, or sight)
+                        // and corrects back up (Step::Tap). The threshold is a fraction of
+                        // the load it expects to feel carrying the block (s·m·g, eq 12).
+                        let expected_load = scale * v.weight_expectation * mass * g;
+                        script
+                            .push(
+                                &label("tap"),
+                                Step::Tap {
+                                    direction: DVec3::NEG_Y,
+                                    speed: 0.1 / t,
+                                    detect_n: (v.tap_detect_frac * expected_load).max(0.1),
+                                    timeout: 2.0,
+                                },
+                            )
+                            .push(
+                                &label("return"),
+                                Step::MoveTo {
+                                    centre: grasp + DVec3::Y * 0.06,
+                                    aperture: open,
+                                    duration: 1.0 * t,
+                                },
+                            );
+                    } else {
+                    script
                         .push(
                             &label("tap"),
                             Step::Press {
@@ -316,6 +342,7 @@ pub fn plan_trial(
                                 duration: 1.0 * t,
                             },
                         );
+                    }
                 }
                 script
                     .push(
