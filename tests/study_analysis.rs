@@ -314,6 +314,7 @@ fn ctx(task: StudyTask) -> TrialContext {
         lift_height_m: 0.10,
         hold_s: 1.0,
         target_bottom_offset_m: 0.025,
+        target_local_bounds: None,
         platform_top_m: Some(0.06),
         phase_labels: vec!["reach".into(), "lift".into(), "hold".into(), "place".into()],
     }

@@ -146,6 +146,10 @@ fn context_for(
         lift_height_m: scene.task.lift_height_m,
         hold_s: scene.task.hold_s,
         target_bottom_offset_m: world.pose(k).translation.y - world_y_range(k).0,
+        target_local_bounds: Some({
+            let (lo, hi) = world.objects()[k].bvh.bounds();
+            [lo.to_array(), hi.to_array()]
+        }),
         platform_top_m: platform_top,
         phase_labels: plan.script.steps.iter().map(|(l, _)| l.clone()).collect(),
     })

@@ -692,15 +692,24 @@ impl ScriptedOperator {
             self.centre -= d * stepped;
             return to_go <= speed * dt || self.step_time >= timeout;
         }
+        // The descent starts smoothly (0.2 s ramp to `speed`), and while the hand is still
+        // speeding up the participant discounts the force of its own acceleration (the
+        // efference copy predicts it): detection is armed once the descent is steady and its
+        // running level has settled (the ramp, then one averaging time).
+        const RAMP_S: f64 = 0.2;
+        const LEVEL_S: f64 = 0.1;
+        let ramp = (self.step_time / RAMP_S).min(1.0);
+        self.centre += d * (speed * ramp * dt);
         let felt = self.felt_against(d);
         let level = *self.tap_level.get_or_insert(felt);
+        let armed = self.step_time >= RAMP_S + LEVEL_S;
         // Vision must show the change over two display frames (its noise is redrawn per
         // frame); touch is noise-free here, so one sample suffices.
         let persist = match self.senses.as_deref() {
             Some(s) if !self.feedback => 1.5 * s.p.frame_s,
             _ => 0.0,
         };
-        if felt - level > detect_n {
+        if armed && felt - level > detect_n {
             let since = *self.tap_over_since.get_or_insert(self.time);
             if self.time - since >= persist {
                 self.note_reaction();
@@ -709,10 +718,9 @@ impl ScriptedOperator {
             }
         } else {
             self.tap_over_since = None;
-            let a = (dt / 0.1).min(1.0);
+            let a = (dt / LEVEL_S).min(1.0);
             self.tap_level = Some(level + a * (felt - level));
         }
-        self.centre += d * (speed * dt);
         self.step_time >= timeout
     }
 
@@ -874,18 +882,27 @@ mod tests {
     /// with 2 N each, as force (haptics) or as a rendered sink it can only see (no haptics).
     /// Returns when its decision (stop pressing) came, on its own clock.
     fn press_reaction(perception: Option<Perception>, haptics: bool, onset_s: f64) -> f64 {
+        let press = Step::Press {
+            direction: DVec3::NEG_Y,
+            force_n: 1.0,
+            speed: 0.05,
+            timeout: 5.0,
+        };
+        reaction(press, perception, haptics, onset_s).0
+    }
+
+    /// [`press_reaction`] for any step; also returns the operator's intended centre at the
+    /// end of each 1 ms tick.
+    fn reaction(
+        step: Step,
+        perception: Option<Perception>,
+        haptics: bool,
+        onset_s: f64,
+    ) -> (f64, Vec<DVec3>) {
         use crate::math::Pose;
         use crate::types::{MAX_OBJECTS, Morphology, PipelineOutput};
         let mut s = Script::default();
-        s.push(
-            "tap",
-            Step::Press {
-                direction: DVec3::NEG_Y,
-                force_n: 1.0,
-                speed: 0.05,
-                timeout: 5.0,
-            },
-        );
+        s.push("tap", step);
         let mut op = ScriptedOperator::new(OperatorParams::default(), s, DVec3::ZERO, 0.05);
         if let Some(p) = perception {
             op = op.with_perception(p);
@@ -907,6 +924,7 @@ mod tests {
             objects: [Pose::IDENTITY; MAX_OBJECTS],
         };
         let mut t = 0.0;
+        let mut centres = Vec::new();
         while !op.finished() && t < 5.0 {
             op.read(dt).unwrap();
             t += dt;
@@ -920,8 +938,46 @@ mod tests {
                 .unwrap();
             seen.output.device_forces = [push; 2];
             op.observe(&seen);
+            centres.push(op.state().centre_intent);
         }
-        op.reaction_times()[0]
+        (
+            op.reaction_times().first().copied().unwrap_or(f64::NAN),
+            centres,
+        )
+    }
+
+    /// The tap is closed-loop: the operator lowers until the force against the descent
+    /// changes, notices one sensory delay later (vision: plus the two-frame check), then
+    /// moves back up to where it started. Its own speeding-up is not taken for a touch.
+    #[test]
+    fn a_tap_reverses_one_sensory_delay_after_the_touch_down() {
+        let tap = Step::Tap {
+            direction: DVec3::NEG_Y,
+            speed: 0.1,
+            detect_n: 0.5,
+            timeout: 3.0,
+        };
+        let onset = 0.7;
+        let tick = 1e-3;
+        let p = Perception::default();
+        let (felt, centres) = reaction(tap, Some(p), true, onset);
+        assert!(
+            (felt - onset - p.haptic_delay_s).abs() <= 1.5 * tick,
+            "touch: {felt}"
+        );
+        // Back up to the start once it noticed: the last intent is the start height.
+        let lowest = centres.iter().map(|c| c.y).fold(f64::INFINITY, f64::min);
+        assert!(lowest < -0.05, "it descended ({lowest})");
+        assert!(centres.last().unwrap().y.abs() < 1e-9);
+        let (seen, _) = reaction(tap, Some(p), false, onset);
+        let frames = seen - onset - p.visual_delay_s;
+        assert!(
+            frames >= 1.5 * p.frame_s - 1.5 * tick && frames <= 2.5 * p.frame_s + 1.5 * tick,
+            "vision: {seen}"
+        );
+        // No touch-down: it runs to its timeout without a reaction.
+        let (never, _) = reaction(tap, Some(p), true, 10.0);
+        assert!(never.is_nan());
     }
 
     #[test]

@@ -28,6 +28,10 @@ pub struct TrialContext {
     pub hold_s: f64,
     /// Tap: distance from the target's origin down to its lowest point, m.
     pub target_bottom_offset_m: f64,
+    /// Tap: the target's local bounding box [lo, hi], m, so the lowest point of a block
+    /// that turned in the hand is found (`None`: the origin minus the offset above).
+    #[serde(default)]
+    pub target_local_bounds: Option<[[f64; 3]; 2]>,
     /// Tap: world height of the platform's top, m.
     pub platform_top_m: Option<f64>,
     /// Script step labels by step index (`TickRecord::phase`); empty for a live person.
@@ -435,13 +439,32 @@ pub fn time_to_steady(window: &[TickRecord], k: usize) -> Option<f64> {
 /// point 5 mm over the top), at which its lowest point is within 0.5 mm of the top.
 pub fn tap_onset(records: &[TickRecord], ctx: &TrialContext) -> Option<usize> {
     let top = ctx.platform_top_m?;
-    let k = ctx.target;
-    let bottom = |r: &TickRecord| r.objects[k].translation.y - ctx.target_bottom_offset_m;
+    let bottom = |r: &TickRecord| lowest_point(r, ctx);
     let above = records.iter().position(|r| bottom(r) > top + 5e-3)?;
     records[above..]
         .iter()
         .position(|r| bottom(r) <= top + 5e-4)
         .map(|i| i + above)
+}
+
+/// World height of the target's lowest point: the lowest corner of its bounding box at the
+/// recorded pose (a block tilted in the hand touches down on a corner, lower than its origin
+/// minus its half height), or the origin minus the bottom offset without bounds.
+fn lowest_point(r: &TickRecord, ctx: &TrialContext) -> f64 {
+    let pose = r.objects[ctx.target];
+    match ctx.target_local_bounds {
+        Some([lo, hi]) => (0..8)
+            .map(|c| {
+                pose.transform_point(glam::DVec3::new(
+                    if c & 1 == 0 { lo[0] } else { hi[0] },
+                    if c & 2 == 0 { lo[1] } else { hi[1] },
+                    if c & 4 == 0 { lo[2] } else { hi[2] },
+                ))
+                .y
+            })
+            .fold(f64::INFINITY, f64::min),
+        None => pose.translation.y - ctx.target_bottom_offset_m,
+    }
 }
 
 /// Mean block force over [onset − 150 ms, onset − 50 ms] (the carry before the tap).
@@ -484,6 +507,9 @@ fn tap_metrics(records: &[TickRecord], ctx: &TrialContext) -> (Outcome, TrialMet
     (Outcome::Ok, m)
 }
 
+/// How long the block force must stay within the band to count as back (Task 3), s.
+pub const TAP_SETTLE_S: f64 = 0.05;
+
 /// From the onset: the largest departure from `pre`, and the time until the force is back
 /// within 10 % of `pre` after it left that band (0 if it never left; `None` if it never
 /// came back).
@@ -498,13 +524,20 @@ pub fn tap_response(
     let mut left = false;
     let mut peak: f64 = 0.0;
     let mut back = None;
+    // Back = in the band and staying there for TAP_SETTLE_S: a force swinging through the
+    // band (the block bouncing, the hand pushing on) has not recovered.
+    let mut entered: Option<f64> = None;
     for r in &records[onset..] {
         let d = (load_force(r, k) - pre).abs();
         peak = peak.max(d);
         if d > band {
             left = true;
+            entered = None;
         } else if left && back.is_none() {
-            back = Some(r.time_s - t0);
+            let since = *entered.get_or_insert(r.time_s);
+            if r.time_s - since >= TAP_SETTLE_S {
+                back = Some(since - t0);
+            }
         }
     }
     let resp = if left { back } else { Some(0.0) };
