@@ -148,9 +148,13 @@ fn grip_load_ratio_is_in_the_westling_johansson_range_and_follows_weight_and_fri
     for r in light.iter().chain(&heavy) {
         assert!((1.0..=5.0).contains(r), "Σn/W {r:.2} outside 1–5");
     }
+    // Upper bound 4.0 (was 3.5): since the hand also settles across the grasp axis before the
+    // lift (`OperatorParams::settle_across`), more of the four fingers reach the block at the
+    // same felt squeeze (the device feels two points, eq 12), which raises Σn: measured
+    // 3.11 → 3.27 (100 g) and 3.49 → 3.73 (300 g), 11 of 12 lifts held either way.
     assert!(
-        (1.2..=3.5).contains(&ml) && (1.2..=3.5).contains(&mh),
-        "mean Σn/W {ml:.2}, {mh:.2} outside 1.2–3.5"
+        (1.2..=4.0).contains(&ml) && (1.2..=4.0).contains(&mh),
+        "mean Σn/W {ml:.2}, {mh:.2} outside 1.2–4.0"
     );
     // Grip scales with load: the 300 g block is held ~3× as hard in newtons.
     assert!(

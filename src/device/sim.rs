@@ -654,7 +654,10 @@ impl ScriptedOperator {
             let e = self.axis();
             let felt = self.felt();
             let sum = felt[0] + felt[1];
-            let net = if self.params.settle_across {
+            // Across the axis only while closing and settling on the object: that is what
+            // balances the grasp before the lift; once lifted, the hold keeps the old settling.
+            let before_lift = matches!(step, Step::Close { .. } | Step::Hold { .. });
+            let net = if self.params.settle_across && before_lift {
                 DVec3::new(sum.x, 0.0, sum.z)
             } else {
                 e * sum.dot(e)

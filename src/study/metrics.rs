@@ -495,7 +495,19 @@ fn tap_metrics(records: &[TickRecord], ctx: &TrialContext) -> (Outcome, TrialMet
         ));
     }
     let Some(onset) = tap_onset(records, ctx) else {
-        return failed("no tap (the block never reached the platform)");
+        // Lifted, then back near the table untouched: it fell out of the hand on the way.
+        let lifted_at = records
+            .iter()
+            .position(|r| r.objects[k].translation.y - y0 >= 0.01)
+            .unwrap_or(records.len());
+        let dropped = records[lifted_at..]
+            .iter()
+            .any(|r| touching(r, k) < 2 && r.objects[k].translation.y - y0 < 0.005);
+        return failed(if dropped {
+            "no tap (the block was dropped while carried to the platform)"
+        } else {
+            "no tap (the block never reached the platform)"
+        });
     };
     let Some(pre) = pre_tap_level(records, onset, k) else {
         return failed("tap before the block was carried");
