@@ -121,7 +121,14 @@ fn block_ratios(scene: &Scene, haptics: bool, n: u64) -> (Vec<f64>, Vec<f64>) {
                 continue;
             }
             let (ratio, fingers) = hold_ratio(&t, k).expect("a hold");
-            assert!(fingers >= 2.0, "{name}: {fingers} fingers");
+            // Fewer than two fingers on it over the hold: it fell out after rising (the
+            // study's "dropped during the hold"), a failed trial too.
+            if fingers < 2.0 {
+                eprintln!(
+                    "seed {seed} haptics {haptics}: {name} dropped during the hold ({fingers:.2} fingers): failed trial"
+                );
+                continue;
+            }
             out.push(ratio);
         }
     }

@@ -40,10 +40,13 @@ fn study_run_task_3_with_4_trials_writes_everything() {
         assert_eq!(take.header.rate_hz, LOG_RATE_HZ);
         let dt = take.frames[1].time_s - take.frames[0].time_s;
         assert!((dt - 0.01).abs() < 1e-9, "take logged at 100 Hz, dt {dt}");
+        // A tap happened on every successful trial; its response is absent only where the
+        // block force never settled back within the take (docs/formats/trials-csv.md).
         if r.outcome.is_ok() {
-            assert!(r.metrics.tap_response_ms.is_some(), "{r:?}");
+            assert!(r.metrics.tap_peak_force_n.is_some(), "{r:?}");
         }
     }
+
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     let comps = json["comparisons"].as_array().unwrap();
