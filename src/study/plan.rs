@@ -318,30 +318,30 @@ pub fn plan_trial(
                                 },
                             );
                     } else {
-                    script
-                        .push(
-                            &label("tap"),
-                            Step::Press {
-                                direction: DVec3::NEG_Y,
-                                force_n: 2.0 + mass * g * 2.5,
-                                speed: 0.1 / t,
-                                timeout: 1.5,
-                            },
-                        )
-                        .push(
-                            &label("hold"),
-                            Step::Hold {
-                                duration: task.hold_s.min(0.3),
-                            },
-                        )
-                        .push(
-                            &label("return"),
-                            Step::MoveTo {
-                                centre: grasp + DVec3::Y * 0.06,
-                                aperture: open,
-                                duration: 1.0 * t,
-                            },
-                        );
+                        script
+                            .push(
+                                &label("tap"),
+                                Step::Press {
+                                    direction: DVec3::NEG_Y,
+                                    force_n: 2.0 + mass * g * 2.5,
+                                    speed: 0.1 / t,
+                                    timeout: 1.5,
+                                },
+                            )
+                            .push(
+                                &label("hold"),
+                                Step::Hold {
+                                    duration: task.hold_s.min(0.3),
+                                },
+                            )
+                            .push(
+                                &label("return"),
+                                Step::MoveTo {
+                                    centre: grasp + DVec3::Y * 0.06,
+                                    aperture: open,
+                                    duration: 1.0 * t,
+                                },
+                            );
                     }
                 }
                 script
