@@ -604,3 +604,64 @@ fn box_plot_draws_the_median_line_at_the_median() {
         assert_eq!(rgb(&img, x + 40, ya), [255, 255, 255]);
     }
 }
+
+/// A block force that only swings through the 10 % band (a bounce) has not recovered: the
+/// response ends where the force enters the band and stays there for 50 ms.
+#[test]
+fn a_tap_force_swinging_through_the_band_is_not_back() {
+    let w = 0.981;
+    let mut recs = Vec::new();
+    for i in 0..2000 {
+        let t = i as f64 * DT;
+        let y = if t < 0.2 {
+            0.025
+        } else if t < 0.5 {
+            0.025 + 0.075 * (t - 0.2) / 0.3
+        } else if t < 0.9 {
+            0.1
+        } else if t < 1.0 {
+            0.1 - 0.015 * (t - 0.9) / 0.1
+        } else {
+            0.085
+        };
+        // After onset: 2 N below, a 20 ms pass through w at 1.10 s, 1.5 w until 1.30 s,
+        // then back at w for good.
+        let f = if t < 1.0 {
+            w
+        } else if t < 1.1 {
+            -2.0
+        } else if t < 1.12 {
+            w
+        } else if t < 1.3 {
+            1.5 * w
+        } else {
+            w
+        };
+        recs.push(tick(t, &[1.0, 1.0, 0.0, 0.0, 0.0], 2.0, f, y));
+    }
+    let c = ctx(StudyTask::Tap);
+    let (o, m) = metrics::evaluate(&recs, &c);
+    assert_eq!(o, Outcome::Ok);
+    let onset_t = recs[metrics::tap_onset(&recs, &c).unwrap()].time_s;
+    let got = m.tap_response_ms.unwrap();
+    let expect = (1.3 - onset_t) * 1e3;
+    assert!(
+        (got - expect).abs() < 1.5,
+        "response {got} ms, expected {expect} (not the 20 ms pass at 1.10 s)"
+    );
+    // A force that never settles back within the take: absent, not a number.
+    let never: Vec<TickRecord> = recs
+        .iter()
+        .map(|r| {
+            let mut r = *r;
+            if r.time_s >= 1.3 {
+                r = tick(r.time_s, &[1.0, 1.0, 0.0, 0.0, 0.0], 2.0, 1.5 * w, 0.085);
+            }
+            r
+        })
+        .collect();
+    let (o, m) = metrics::evaluate(&never, &c);
+    assert_eq!(o, Outcome::Ok);
+    assert_eq!(m.tap_response_ms, None);
+    assert!(m.tap_peak_force_n.is_some());
+}
