@@ -67,6 +67,19 @@ pub enum Step {
     },
     /// Stop regulating grip and open to `aperture` over `duration`.
     Release { aperture: f64, duration: f64 },
+    /// Tap what is held on a surface (§6.2 Task 3) without knowing when it will touch: move
+    /// along `direction` at `speed` until the sensed force against the motion rises more than
+    /// `detect_n` above its running level (a 0.1 s average of the descent: a change, not an
+    /// absolute force, so the carried load does not count), then move back at `speed` to
+    /// where the step began. The reversal is the participant's closed-loop correction: it
+    /// comes one sensory delay after the sensed change (touch, or vision with its noise, which
+    /// must show the change in two successive display frames). Gives up after `timeout`.
+    Tap {
+        direction: DVec3,
+        speed: f64,
+        detect_n: f64,
+        timeout: f64,
+    },
 }
 
 /// A labelled script: the label names the task phase (for summaries and take review).
@@ -110,6 +123,13 @@ pub struct OperatorParams {
     /// (a claw's two fingers against one thumb) holds only while the table's friction takes
     /// the imbalance, and rolls off the moment the object is lifted.
     pub centering_gain: f64,
+    /// Settle in the whole horizontal plane, not only along the grasp axis: a person's hand
+    /// gives way to a sideways push of the object too. Without it a grasp whose fingers do
+    /// not oppose each other (the outer fingers of the fingertip circle, eq 5, on a cube's
+    /// corners: a net push across the grasp axis that only the table's friction takes) is
+    /// lifted unbalanced, turns in the hand and slips out. The simulated participant sets it;
+    /// the demo operator keeps the axis-only settling its recorded takes were made with.
+    pub settle_across: bool,
 }
 
 impl Default for OperatorParams {
@@ -127,6 +147,7 @@ impl Default for OperatorParams {
             grip_gain: 0.01,
             min_aperture: 0.02,
             centering_gain: 0.02,
+            settle_across: false,
         }
     }
 }
@@ -325,6 +346,11 @@ pub struct ScriptedOperator {
     /// a closed-loop step ended on what was sensed.
     reactions: [f64; 4],
     reaction_count: usize,
+    /// `Step::Tap`: running level of the sensed force, when the change was first over the
+    /// threshold, and whether the reversal has begun.
+    tap_level: Option<f64>,
+    tap_over_since: Option<f64>,
+    tap_back: bool,
 }
 
 impl ScriptedOperator {
@@ -351,6 +377,9 @@ impl ScriptedOperator {
             last_boost: f64::NEG_INFINITY,
             reactions: [f64::NAN; 4],
             reaction_count: 0,
+            tap_level: None,
+            tap_over_since: None,
+            tap_back: false,
         };
         let targets = op.targets();
         for (f, t) in op.fingers.iter_mut().zip(targets) {
@@ -434,7 +463,9 @@ impl ScriptedOperator {
                 | Step::Hold { duration }
                 | Step::Slide { duration, .. }
                 | Step::Release { duration, .. } => *duration,
-                Step::Close { timeout, .. } | Step::Press { timeout, .. } => *timeout,
+                Step::Close { timeout, .. }
+                | Step::Press { timeout, .. }
+                | Step::Tap { timeout, .. } => *timeout,
             })
             .sum()
     }
@@ -604,6 +635,12 @@ impl ScriptedOperator {
                 self.centre -= n * (0.02 * err * dt);
                 self.step_time >= duration
             }
+            Step::Tap {
+                direction,
+                speed,
+                detect_n,
+                timeout,
+            } => self.tap(direction, speed, detect_n, timeout, dt),
             Step::Release { aperture, duration } => {
                 self.grip = None;
                 self.comply = DVec3::ZERO;
@@ -616,9 +653,17 @@ impl ScriptedOperator {
         if self.grip.is_some() || matches!(step, Step::Close { .. }) {
             let e = self.axis();
             let felt = self.felt();
-            let net = (felt[0] + felt[1]).dot(e);
+            let sum = felt[0] + felt[1];
+            // Across the axis only while closing and settling on the object: that is what
+            // balances the grasp before the lift; once lifted, the hold keeps the old settling.
+            let before_lift = matches!(step, Step::Close { .. } | Step::Hold { .. });
+            let net = if self.params.settle_across && before_lift {
+                DVec3::new(sum.x, 0.0, sum.z)
+            } else {
+                e * sum.dot(e)
+            };
             if net.is_finite() {
-                self.comply += e * (self.params.centering_gain * net * dt);
+                self.comply += net * (self.params.centering_gain * dt);
                 self.comply = self.comply.clamp_length_max(0.05);
             }
         }
@@ -630,11 +675,56 @@ impl ScriptedOperator {
                 (self.aperture - self.params.grip_gain * err * dt).max(self.params.min_aperture);
         }
         if done {
+            self.tap_level = None;
+            self.tap_over_since = None;
+            self.tap_back = false;
             self.step += 1;
             self.step_time = 0.0;
             self.from_centre = self.centre;
             self.from_aperture = self.aperture;
         }
+    }
+
+    /// One tick of `Step::Tap`; true when the step is done.
+    fn tap(&mut self, direction: DVec3, speed: f64, detect_n: f64, timeout: f64, dt: f64) -> bool {
+        let d = direction.normalize_or_zero();
+        if self.tap_back {
+            // The correction: back to where the tap began, at the tapping speed.
+            let to_go = (self.from_centre - self.centre).dot(-d);
+            let stepped = (speed * dt).min(to_go.max(0.0));
+            self.centre -= d * stepped;
+            return to_go <= speed * dt || self.step_time >= timeout;
+        }
+        // The descent starts smoothly (0.2 s ramp to `speed`), and while the hand is still
+        // speeding up the participant discounts the force of its own acceleration (the
+        // efference copy predicts it): detection is armed once the descent is steady and its
+        // running level has settled (the ramp, then one averaging time).
+        const RAMP_S: f64 = 0.2;
+        const LEVEL_S: f64 = 0.1;
+        let ramp = (self.step_time / RAMP_S).min(1.0);
+        self.centre += d * (speed * ramp * dt);
+        let felt = self.felt_against(d);
+        let level = *self.tap_level.get_or_insert(felt);
+        let armed = self.step_time >= RAMP_S + LEVEL_S;
+        // Vision must show the change over two display frames (its noise is redrawn per
+        // frame); touch is noise-free here, so one sample suffices.
+        let persist = match self.senses.as_deref() {
+            Some(s) if !self.feedback => 1.5 * s.p.frame_s,
+            _ => 0.0,
+        };
+        if armed && felt - level > detect_n {
+            let since = *self.tap_over_since.get_or_insert(self.time);
+            if self.time - since >= persist {
+                self.note_reaction();
+                self.tap_back = true;
+                return false;
+            }
+        } else {
+            self.tap_over_since = None;
+            let a = (dt / LEVEL_S).min(1.0);
+            self.tap_level = Some(level + a * (felt - level));
+        }
+        self.step_time >= timeout
     }
 
     /// The squeeze to keep now: `base` (set on closing), or with a [`GripPolicy`] the felt
@@ -795,18 +885,27 @@ mod tests {
     /// with 2 N each, as force (haptics) or as a rendered sink it can only see (no haptics).
     /// Returns when its decision (stop pressing) came, on its own clock.
     fn press_reaction(perception: Option<Perception>, haptics: bool, onset_s: f64) -> f64 {
+        let press = Step::Press {
+            direction: DVec3::NEG_Y,
+            force_n: 1.0,
+            speed: 0.05,
+            timeout: 5.0,
+        };
+        reaction(press, perception, haptics, onset_s).0
+    }
+
+    /// [`press_reaction`] for any step; also returns the operator's intended centre at the
+    /// end of each 1 ms tick.
+    fn reaction(
+        step: Step,
+        perception: Option<Perception>,
+        haptics: bool,
+        onset_s: f64,
+    ) -> (f64, Vec<DVec3>) {
         use crate::math::Pose;
         use crate::types::{MAX_OBJECTS, Morphology, PipelineOutput};
         let mut s = Script::default();
-        s.push(
-            "tap",
-            Step::Press {
-                direction: DVec3::NEG_Y,
-                force_n: 1.0,
-                speed: 0.05,
-                timeout: 5.0,
-            },
-        );
+        s.push("tap", step);
         let mut op = ScriptedOperator::new(OperatorParams::default(), s, DVec3::ZERO, 0.05);
         if let Some(p) = perception {
             op = op.with_perception(p);
@@ -828,6 +927,7 @@ mod tests {
             objects: [Pose::IDENTITY; MAX_OBJECTS],
         };
         let mut t = 0.0;
+        let mut centres = Vec::new();
         while !op.finished() && t < 5.0 {
             op.read(dt).unwrap();
             t += dt;
@@ -841,8 +941,46 @@ mod tests {
                 .unwrap();
             seen.output.device_forces = [push; 2];
             op.observe(&seen);
+            centres.push(op.state().centre_intent);
         }
-        op.reaction_times()[0]
+        (
+            op.reaction_times().first().copied().unwrap_or(f64::NAN),
+            centres,
+        )
+    }
+
+    /// The tap is closed-loop: the operator lowers until the force against the descent
+    /// changes, notices one sensory delay later (vision: plus the two-frame check), then
+    /// moves back up to where it started. Its own speeding-up is not taken for a touch.
+    #[test]
+    fn a_tap_reverses_one_sensory_delay_after_the_touch_down() {
+        let tap = Step::Tap {
+            direction: DVec3::NEG_Y,
+            speed: 0.1,
+            detect_n: 0.5,
+            timeout: 3.0,
+        };
+        let onset = 0.7;
+        let tick = 1e-3;
+        let p = Perception::default();
+        let (felt, centres) = reaction(tap, Some(p), true, onset);
+        assert!(
+            (felt - onset - p.haptic_delay_s).abs() <= 1.5 * tick,
+            "touch: {felt}"
+        );
+        // Back up to the start once it noticed: the last intent is the start height.
+        let lowest = centres.iter().map(|c| c.y).fold(f64::INFINITY, f64::min);
+        assert!(lowest < -0.05, "it descended ({lowest})");
+        assert!(centres.last().unwrap().y.abs() < 1e-9);
+        let (seen, _) = reaction(tap, Some(p), false, onset);
+        let frames = seen - onset - p.visual_delay_s;
+        assert!(
+            frames >= 1.5 * p.frame_s - 1.5 * tick && frames <= 2.5 * p.frame_s + 1.5 * tick,
+            "vision: {seen}"
+        );
+        // No touch-down: it runs to its timeout without a reaction.
+        let (never, _) = reaction(tap, Some(p), true, 10.0);
+        assert!(never.is_nan());
     }
 
     #[test]
