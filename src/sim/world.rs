@@ -262,6 +262,7 @@ impl World {
             }
         }
         p.integration_parameters.dt = dt;
+        p.integration_parameters.num_solver_iterations = solver_substeps(dt);
         p.step();
         for (&h, load) in self.handles.iter().zip(self.loads.iter_mut()) {
             if load.force == RVec::ZERO && load.torque == RVec::ZERO {
@@ -342,6 +343,22 @@ impl World {
     }
 }
 
+/// The longest solver substep (s): rapier's default 4 substeps at the 1500 Hz rate every
+/// scene and test is validated at.
+const MAX_SUBSTEP_S: f64 = 1.0 / 6000.0;
+/// Rapier's default substep count, kept at and below 1500 Hz.
+const MAX_SUBSTEPS: usize = 4;
+
+/// Solver substeps for a step of `dt`: rapier's 4 at 1500 Hz and below (the behaviour every
+/// scene is tested with, bit for bit), and above it just enough that no substep is longer
+/// than a 1500 Hz one's (10 kHz: 1 substep of 100 µs instead of 4 of 25 µs). Substeps
+/// exist to shorten the solver's time step (rapier's TGS-soft scheme); a fast haptic
+/// rate already does that, and at 10 kHz the four substeps were half of the whole tick
+/// (issue 12's profile).
+fn solver_substeps(dt: f64) -> usize {
+    ((dt / MAX_SUBSTEP_S - 1e-9).ceil() as usize).clamp(1, MAX_SUBSTEPS)
+}
+
 fn to_rpose(p: Pose) -> RPose {
     RPose::from_parts(to_r(p.translation), RRot::from_array(p.rotation.to_array()))
 }
@@ -351,4 +368,29 @@ fn from_rpose(p: &RPose) -> Pose {
         DQuat::from_array(p.rotation.to_array()),
         from_r(p.translation),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::solver_substeps;
+
+    #[test]
+    fn substeps_keep_the_tested_rates_and_never_lengthen_a_substep() {
+        // 1500 Hz and slower: rapier's default 4, exactly as every scene is tested.
+        for rate in [60.0, 500.0, 1000.0, 1500.0] {
+            assert_eq!(solver_substeps(1.0 / rate), 4, "{rate} Hz");
+        }
+        assert_eq!(solver_substeps(1.0 / 3000.0), 2);
+        assert_eq!(solver_substeps(1.0 / 6000.0), 1);
+        assert_eq!(solver_substeps(1.0 / 10_000.0), 1);
+        // No substep longer than a 1500 Hz one's at any rate up to the loop's limit.
+        for rate in (1500..=20_000).step_by(250) {
+            let dt = 1.0 / rate as f64;
+            let n = solver_substeps(dt);
+            assert!(
+                dt / n as f64 <= 1.0 / 6000.0 + 1e-15,
+                "{rate} Hz: {n} substeps"
+            );
+        }
+    }
 }
