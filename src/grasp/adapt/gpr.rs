@@ -998,7 +998,8 @@ mod tests {
         for fma in [false, true] {
             let mut worst: f64 = 0.0;
             let mut a = 3.0f64;
-            while a > -1000.0 {
+            // Down to the clamp at −1000 (x ≥ a − 0.5).
+            while a > -999.0 {
                 let x = [a, a - 0.001, a - 0.37, a - 0.5];
                 let got = if fma {
                     exp2_v::<true>(x)
