@@ -17,8 +17,10 @@
 //! k_s = 2^(log₂σ_f² − |c′ − c′_s|²) (contexts pre-scaled by √(log₂e/2l²), so no per-sample
 //! multiply by −1/2l² or σ_f²), a branch-free 2^x (degree-10 polynomial, Estrin's form,
 //! exponent by integer add), then the axpy of those four rows while k is still in registers.
-//! Measured on the 2-vCPU AMD EPYC (Zen 2) VM at load ~13: m = 1000 predict 4.2–4.4 µs →
-//! 3.1–3.4 µs; the axpy alone streams 128 B of α per sample from L2 (1.4–2.0 µs of it).
+//! Measured in a stand-alone copy of both kernels (same process, alternating, 2-vCPU AMD
+//! EPYC Zen 2 VM at load 8–13): m = 1000, n = 5: 4.2–4.5 µs → 3.3–3.6 µs p50; the axpy
+//! alone streams 128 B of α per sample from L2 and is 1.4–2.0 µs of that. Not yet at the
+//! issue-12 target of 3 µs; see the issue for the release-bench figures.
 //!
 //! Accuracy: every kernel value has relative error ≤ 1e-15 (the 2^x polynomial ≤ 3.1e-16,
 //! plus rounding of its argument, ≤ a few 2⁻⁵² × |c′|·|c′ − c′_s| in length-scale units), so
@@ -928,18 +930,20 @@ fn neg_inv_2l2_of(l: f64) -> f64 {
 fn exp2_v<const FMA: bool>(a: F4) -> F4 {
     // 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
     const SHIFT: f64 = 6_755_399_441_055_744.0;
+    // P[1] is the fitted coefficient, 4.6e-15 away from ln 2 on purpose.
+    #[allow(clippy::approx_constant)]
     const P: [f64; 11] = [
         1.0,
-        0.693_147_180_559_949_982_856_9,
-        0.240_226_506_959_100_982_200_4,
-        0.055_504_108_664_447_719_166_42,
-        0.009_618_129_107_606_888_527_278,
-        0.001_333_355_823_016_497_389_937,
-        0.000_154_035_304_417_360_501_549_2,
-        0.000_015_252_657_260_200_837_063_59,
-        0.000_001_321_544_258_792_168_965_296,
-        1.020_869_029_995_830_583_464e-7,
-        7.072_585_949_269_223_699_857e-9,
+        0.69314718055995,
+        0.24022650695910097,
+        0.05550410866444772,
+        0.009618129107606888,
+        0.0013333558230164974,
+        0.0001540353044173605,
+        1.5252657260200837e-05,
+        1.321544258792169e-06,
+        1.0208690299958306e-07,
+        7.072585949269223e-09,
     ];
     let a = lanes(|i| if a[i] < -1000.0 { -1000.0 } else { a[i] });
     let t = lanes(|i| a[i] + SHIFT);
