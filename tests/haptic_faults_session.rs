@@ -12,7 +12,9 @@
 //!   and ends normally; the take being recorded keeps every frame up to the unplug and the
 //!   release after it;
 //! - a crash (SIGKILL) right after a fault loses nothing recorded before the fault: the take
-//!   is put on disk when the fault is shown.
+//!   is put on disk when the fault is shown;
+//! - a Force Dimension arm (`--device dhd`, the fake libdhd) zeroes on a comm error and goes
+//!   on, and an unplug ends its grasp the same way (the hand opens, the block comes to rest).
 //!
 //! The first session also opens the example HID gimbal file: no such device is plugged in
 //! here, so pointing falls back to the −Z hint with one warning and the lift still succeeds.
@@ -331,6 +333,50 @@ fn object_index(take: &Take, name: &str) -> usize {
         .unwrap_or_else(|| panic!("no {name} in the take"))
 }
 
+/// The take holds the frame of the unplug — the index tip frozen where the lift script
+/// (Phantom's and DHD's alike: set down from 7.5 s at 7.5 cm to 9.0 s at 2.5 cm) had it when
+/// the fake fired the unplug at `unplug_t`, the block in the air — and the release after it:
+/// the hand opens (4 cm each finger) and the block comes to rest on the ground.
+fn assert_unplug_released(take: &Take, unplug_t: f64, what: &str) {
+    let block = object_index(take, "block-100g");
+    let f = &take.frames;
+    let last = f.len() - 1;
+    let frozen_y = f[last].input.index.y;
+    let k = f
+        .iter()
+        .rposition(|r| (r.input.index.y - frozen_y).abs() > 1e-9)
+        .expect("the index tip moved during the take")
+        + 1;
+    let t_freeze = script_time_at_height(frozen_y, (7.5, 0.075), (9.0, 0.025));
+    assert!(
+        (t_freeze - unplug_t).abs() < 0.02,
+        "{what}: the index tip froze at y = {frozen_y:.4} m, where the script was at {t_freeze:.3} s; the unplug fired at {unplug_t:.3} s"
+    );
+    let held_y = f[k].objects[block].translation.y;
+    assert!(
+        held_y > 0.035,
+        "{what}: the block was in the air at the unplug ({held_y:.4} m)"
+    );
+    let first_gap = f[0].input.index.distance(f[0].input.thumb);
+    let last_gap = f[last].input.index.distance(f[last].input.thumb);
+    assert!(
+        last_gap > f[k].input.index.distance(f[k].input.thumb) + 0.07,
+        "{what}: the hand opened after the unplug: {:.3} → {last_gap:.3} m (open at the start {first_gap:.3})",
+        f[k].input.index.distance(f[k].input.thumb)
+    );
+    let rest_y = f[last].objects[block].translation.y;
+    assert!(
+        (rest_y - 0.025).abs() < 0.004,
+        "{what}: the released block came to rest on the ground: {rest_y:.4} m"
+    );
+    eprintln!(
+        "{what}: take {} frames, {:.2} s; unplug at frame {k} (loop {:.3} s, script {t_freeze:.3} s, fake {unplug_t:.3} s); block {held_y:.3} m → {rest_y:.3} m",
+        f.len(),
+        f[last].time_s - f[0].time_s,
+        f[k].time_s,
+    );
+}
+
 #[test]
 fn every_fault_mid_grasp_zeroes_both_arms_and_an_unplug_ends_the_grasp_keeping_the_take() {
     // Contact lasts from the close (2.5–3.5 s) to the release (9.5–10.5 s): the block is
@@ -497,45 +543,7 @@ fn every_fault_mid_grasp_zeroes_both_arms_and_an_unplug_ends_the_grasp_keeping_t
     let take = s.take();
     assert!(!take.truncated, "the take was finished");
     assert_gapless(&take);
-    let block = object_index(&take, "block-100g");
-    let f = &take.frames;
-    let last = f.len() - 1;
-    let frozen_y = f[last].input.index.y;
-    let k = f
-        .iter()
-        .rposition(|r| (r.input.index.y - frozen_y).abs() > 1e-9)
-        .expect("the index tip moved during the take")
-        + 1;
-    let t_freeze = script_time_at_height(frozen_y, (7.5, 0.075), (9.0, 0.025));
-    assert!(
-        (t_freeze - unplug.t).abs() < 0.02,
-        "the index tip froze at y = {frozen_y:.4} m, where the script was at {t_freeze:.3} s; the unplug fired at {:.3} s",
-        unplug.t
-    );
-    let held_y = f[k].objects[block].translation.y;
-    assert!(
-        held_y > 0.035,
-        "the block was in the air at the unplug ({held_y:.4} m)"
-    );
-    let first_gap = f[0].input.index.distance(f[0].input.thumb);
-    let last_gap = f[last].input.index.distance(f[last].input.thumb);
-    assert!(
-        last_gap > f[k].input.index.distance(f[k].input.thumb) + 0.07,
-        "the hand opened after the unplug: {:.3} → {last_gap:.3} m (open at the start {first_gap:.3})",
-        f[k].input.index.distance(f[k].input.thumb)
-    );
-    let rest_y = f[last].objects[block].translation.y;
-    assert!(
-        (rest_y - 0.025).abs() < 0.004,
-        "the released block came to rest on the ground: {rest_y:.4} m"
-    );
-    eprintln!(
-        "take: {} frames, {:.2} s; unplug at frame {k} (loop {:.3} s, script {t_freeze:.3} s, fake {:.3} s); block {held_y:.3} m → {rest_y:.3} m",
-        f.len(),
-        f[last].time_s - f[0].time_s,
-        f[k].time_s,
-        unplug.t
-    );
+    assert_unplug_released(&take, unplug.t, "PHANToM 2 unplugged");
 }
 
 #[test]
@@ -612,10 +620,12 @@ fn warm_motors_mid_grasp_then_a_crash_keeps_the_take_up_to_the_fault() {
 }
 
 #[test]
-fn a_force_dimension_arm_zeroes_on_a_comm_error_and_an_unplug_mid_grasp() {
+fn a_force_dimension_arm_zeroes_on_a_comm_error_and_an_unplug_mid_grasp_ends_the_grasp() {
     // fake-dhd's fault kinds: a communication error while the block is held, then the USB
     // cable pulled while it is being set down. No servo thread there: the loop's own call
-    // that meets the fault zeroes the force, on the fake's clock (wall time from open).
+    // that meets the fault zeroes the force, on the fake's clock (wall time from open). The
+    // comm error is transient (the grasp goes on: the block stays lifted); the unplug ends
+    // the grasp as a Phantom's does (the hand opens, the block falls to rest).
     let dir = scratch("faults-session-dhd-script");
     let script = dir.join("lift-faults.toml");
     let mut text = std::fs::read_to_string(repo("fake-dhd/scripts/lift-block.toml")).unwrap();
@@ -666,7 +676,37 @@ fn a_force_dimension_arm_zeroes_on_a_comm_error_and_an_unplug_mid_grasp() {
     // Two faults 2.2 s apart with the same message: two lines, not one per loop tick.
     let shown = lines_with(&err, "omega.7: communication error");
     assert_eq!(shown.len(), 2, "{err}");
+    assert!(
+        shown.iter().all(|l| l.contains("restart")),
+        "the line says to reconnect and restart: {shown:?}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&s.report).unwrap()).unwrap();
+    let faults_reported: Vec<&str> = report["arm_faults"]
+        .as_array()
+        .expect("arm_faults in the report")
+        .iter()
+        .map(|l| l.as_str().unwrap())
+        .collect();
+    assert!(
+        faults_reported
+            .iter()
+            .any(|l| l.starts_with("omega.7: communication error")),
+        "{faults_reported:?}"
+    );
+    // The lift happened before the unplug: the transient comm error did not drop the block.
+    let rise = report["object_rise_m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|o| o[0] == "block-100g")
+        .and_then(|o| o[1].as_f64())
+        .unwrap();
+    assert!(rise > 0.03, "the block rose {rise} m:\n{err}");
     let take = s.take();
-    assert!(!take.truncated);
+    assert!(!take.truncated, "the take was finished");
     assert_gapless(&take);
+    // The comm error at 6.0 s did not end the grasp: the block is still in the hand, in
+    // the air, at the unplug 2.2 s later (checked here with the release after it).
+    assert_unplug_released(&take, unplug.t, "omega.7 unplugged");
 }

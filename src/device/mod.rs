@@ -15,6 +15,7 @@ pub mod follower;
 pub mod gimbal;
 pub mod hd;
 pub mod listing;
+pub mod lost_arm;
 pub mod mouse;
 pub mod pointing;
 pub mod replay;

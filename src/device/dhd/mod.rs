@@ -23,6 +23,10 @@
 //! commands zero, waits until the arm has been slower than [`GUARD_SLOW_M_S`] for
 //! [`GUARD_SLOW_FOR_S`] (re-enabling while it still moves would trip it again, and push the
 //! hand with full force mid-motion), re-enables forces and ramps them in over 1 s.
+//!
+//! An unplugged arm (communication errors on every call for [`super::lost_arm::LOST_AFTER_S`]
+//! of loop time) is lost for the session, as a Phantom is ([`LostArm`]): the force stays at
+//! zero and the hand opens from the last good reading, so whatever it held falls to rest.
 
 pub mod ffi;
 
@@ -33,6 +37,7 @@ use glam::{DMat3, DVec3};
 use self::ffi::{DhdLib, DhdLoadError};
 use super::arm::{Clutch, ClutchKey, FaultBoard, FaultWatch, ForceRamp, Quarantine, cap_force};
 use super::listing::DeviceEntry;
+use super::lost_arm::LostArm;
 use super::pointing::PointingSource;
 use super::{DeviceFault, HapticDevice};
 use crate::types::FingertipInput;
@@ -194,6 +199,10 @@ pub struct DhdArm {
     guard: Option<f64>,
     /// Last position (DHD frame), for the speed where the SDK has no velocity call.
     last_p: Option<DVec3>,
+    /// Loop time, s (the sum of the `dt`s read with): DHD has no servo clock of ours.
+    t_s: f64,
+    /// Unplugged for good: the grasp ends (the hand opens), the force stays zero.
+    lost: LostArm,
     closed: bool,
 }
 
@@ -234,6 +243,8 @@ impl DhdArm {
             dt: 0.0,
             guard: None,
             last_p: None,
+            t_s: 0.0,
+            lost: LostArm::default(),
             closed: false,
         })
     }
@@ -299,23 +310,8 @@ impl DhdArm {
         Ok(())
     }
 
-    fn close(&mut self) {
-        if !self.closed {
-            self.closed = true;
-            let _ = self.lib.set_force(self.id, [0.0; 3]);
-            let _ = self.lib.enable_force(self.id, false);
-            self.lib.close(self.id);
-        }
-    }
-}
-
-impl HapticDevice for DhdArm {
-    fn name(&self) -> &str {
-        &self.name
-    }
-
-    fn read(&mut self, dt: f64) -> Result<FingertipInput, DeviceFault> {
-        self.dt = dt;
+    /// One reading of the arm; every failure is reported and zeroes the force ([`Self::fail`]).
+    fn read_arm(&mut self, dt: f64) -> Result<FingertipInput, DeviceFault> {
         let p_dhd = match self.lib.position(self.id) {
             Ok(p) => DVec3::from_array(p),
             Err(code) => return Err(self.fail(DeviceFault::Arm(fault_of(code)))),
@@ -364,9 +360,36 @@ impl HapticDevice for DhdArm {
         })
     }
 
+    fn close(&mut self) {
+        if !self.closed {
+            self.closed = true;
+            let _ = self.lib.set_force(self.id, [0.0; 3]);
+            let _ = self.lib.enable_force(self.id, false);
+            self.lib.close(self.id);
+        }
+    }
+}
+
+impl HapticDevice for DhdArm {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn read(&mut self, dt: f64) -> Result<FingertipInput, DeviceFault> {
+        self.dt = dt;
+        self.t_s += dt.max(0.0);
+        match self.read_arm(dt) {
+            Ok(u) => Ok(match self.lost.answered(dt) {
+                Some(released) => released,
+                None => self.lost.read(u),
+            }),
+            Err(f) => self.lost.fault(0, f, self.t_s, dt),
+        }
+    }
+
     fn write_forces(&mut self, forces: [DVec3; 2]) -> Result<(), DeviceFault> {
         let stop = super::arm::EMERGENCY_STOP.load(std::sync::atomic::Ordering::Relaxed);
-        let f = if self.clutched || stop || self.guard.is_some() {
+        let f = if self.clutched || stop || self.guard.is_some() || self.lost.lost() {
             self.ramp.restart();
             DVec3::ZERO
         } else {

@@ -27,52 +27,14 @@ use self::ffi::{HdErrorInfo, HdLib, HdLoadError, Hhd};
 use self::servo::{ForceCommand, ServoSample, ServoShared, ServoState};
 use super::arm::{Clutch, ClutchKey, FaultBoard, FaultWatch};
 use super::listing::DeviceEntry;
+use super::lost_arm::LostArm;
 use super::pointing::PointingSource;
 use super::{DeviceFault, HapticDevice};
 use crate::types::FingertipInput;
 use crate::types::fault::ArmFault;
 
-/// Communication errors on one arm for this long, without a good tick between: the arm is
-/// gone (unplugged, its driver dead), not glitching. A transient error lasts a tick or a few.
-pub const LOST_AFTER_S: f64 = 0.1;
-/// How fast, and how far (each finger), the hand opens when an arm is lost mid-grasp.
-const RELEASE_SPEED_M_S: f64 = 0.1;
-const RELEASE_OPEN_M: f64 = 0.04;
-
-/// The grasp ended by a lost arm: the fingertips were frozen at the last good reading and
-/// open from there along the thumb → index axis, so the hand lets go of what it held
-/// instead of holding it in the air for the rest of the session (the forces are already
-/// zero: every servo tick of a lost arm faults). Latched for the session: a replugged
-/// Phantom needs `hdInitDevice` again, so the fault's message says restart.
-#[derive(Clone, Copy, Debug)]
-struct Release {
-    from: FingertipInput,
-    axis: DVec3,
-    opened_m: f64,
-}
-
-impl Release {
-    fn new(from: FingertipInput) -> Self {
-        let axis = (from.index - from.thumb)
-            .try_normalize()
-            .unwrap_or(DVec3::X);
-        Self {
-            from,
-            axis,
-            opened_m: 0.0,
-        }
-    }
-
-    fn step(&mut self, dt: f64) -> FingertipInput {
-        self.opened_m = (self.opened_m + RELEASE_SPEED_M_S * dt).min(RELEASE_OPEN_M);
-        let d = self.opened_m * self.axis;
-        FingertipInput {
-            thumb: self.from.thumb - d,
-            index: self.from.index + d,
-            index_dir: self.from.index_dir,
-        }
-    }
-}
+/// See [`super::lost_arm`]: one arm's comm errors for this long end the grasp.
+pub use super::lost_arm::LOST_AFTER_S;
 
 /// Names the vendor's dual-device configuration gives two arms (Touch_Setup).
 pub const DEFAULT_THUMB: &str = "PHANToM 1";
@@ -351,11 +313,9 @@ pub struct HdArms {
     stall_s: f64,
     pointing: Option<Box<dyn PointingSource>>,
     closed: bool,
-    /// Per arm: servo time of the first of an unbroken run of communication errors.
-    comm_since: [Option<f64>; 2],
-    /// The last reading given to the loop (where a release starts from).
-    last_input: Option<FingertipInput>,
-    release: Option<Release>,
+    /// An arm lost (unplugged) ends the grasp: the hand opens from the last good reading
+    /// (the forces are already zero: every servo tick of a lost arm faults).
+    lost: LostArm,
 }
 
 impl HdArms {
@@ -520,9 +480,7 @@ impl HdArms {
             stall_s: opts.stall.servo_gap.as_secs_f64(),
             pointing,
             closed: false,
-            comm_since: [None; 2],
-            last_input: None,
-            release: None,
+            lost: LostArm::default(),
         };
         let t0 = Instant::now();
         while !me.samples.update() || me.samples.read().seq == 0 {
@@ -668,23 +626,10 @@ impl HapticDevice for HdArms {
         self.last_t_s = s.t_s;
         if let Some((arm, f)) = s.fault {
             self.rearm = true;
-            if matches!(f, DeviceFault::Arm(ArmFault::CommError { .. })) {
-                let since = *self.comm_since[arm.min(1)].get_or_insert(s.t_s);
-                if self.release.is_none()
-                    && s.t_s - since >= LOST_AFTER_S
-                    && let Some(u) = self.last_input
-                {
-                    self.release = Some(Release::new(u));
-                }
-            }
-            return match &mut self.release {
-                Some(r) => Ok(r.step(dt)),
-                None => Err(f),
-            };
+            return self.lost.fault(arm, f, s.t_s, dt);
         }
-        self.comm_since = [None; 2];
-        if let Some(r) = &mut self.release {
-            return Ok(r.step(dt));
+        if let Some(u) = self.lost.answered(dt) {
+            return Ok(u);
         }
         let n = self.arms;
         let held =
@@ -725,8 +670,7 @@ impl HapticDevice for HdArms {
                 index_dir: dir,
             }
         };
-        self.last_input = Some(u);
-        Ok(u)
+        Ok(self.lost.read(u))
     }
 
     fn write_forces(&mut self, forces: [DVec3; 2]) -> Result<(), DeviceFault> {
