@@ -336,8 +336,9 @@ fn object_index(take: &Take, name: &str) -> usize {
 /// The take holds the frame of the unplug — the index tip frozen where the lift script
 /// (Phantom's and DHD's alike: set down from 7.5 s at 7.5 cm to 9.0 s at 2.5 cm) had it when
 /// the fake fired the unplug at `unplug_t`, the block in the air — and the release after it:
-/// the hand opens (4 cm each finger) and the block comes to rest on the ground.
-fn assert_unplug_released(take: &Take, unplug_t: f64, what: &str) {
+/// the hand opens (4 cm each finger) and the block comes to rest on the ground. Returns the
+/// index of the unplug's frame.
+fn assert_unplug_released(take: &Take, unplug_t: f64, what: &str) -> usize {
     let block = object_index(take, "block-100g");
     let f = &take.frames;
     let last = f.len() - 1;
@@ -375,6 +376,7 @@ fn assert_unplug_released(take: &Take, unplug_t: f64, what: &str) {
         f[last].time_s - f[0].time_s,
         f[k].time_s,
     );
+    k
 }
 
 #[test]
@@ -543,7 +545,7 @@ fn every_fault_mid_grasp_zeroes_both_arms_and_an_unplug_ends_the_grasp_keeping_t
     let take = s.take();
     assert!(!take.truncated, "the take was finished");
     assert_gapless(&take);
-    assert_unplug_released(&take, unplug.t, "PHANToM 2 unplugged");
+    let _ = assert_unplug_released(&take, unplug.t, "PHANToM 2 unplugged");
 }
 
 #[test]
@@ -694,19 +696,22 @@ fn a_force_dimension_arm_zeroes_on_a_comm_error_and_an_unplug_mid_grasp_ends_the
             .any(|l| l.starts_with("omega.7: communication error")),
         "{faults_reported:?}"
     );
-    // The lift happened before the unplug: the transient comm error did not drop the block.
-    let rise = report["object_rise_m"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|o| o[0] == "block-100g")
-        .and_then(|o| o[1].as_f64())
-        .unwrap();
-    assert!(rise > 0.03, "the block rose {rise} m:\n{err}");
     let take = s.take();
     assert!(!take.truncated, "the take was finished");
     assert_gapless(&take);
     // The comm error at 6.0 s did not end the grasp: the block is still in the hand, in
-    // the air, at the unplug 2.2 s later (checked here with the release after it).
-    assert_unplug_released(&take, unplug.t, "omega.7 unplugged");
+    // the air, at the unplug 2.2 s later (checked with the release after it). The lift is
+    // read from the take, every tick (the report's `object_rise_m` samples only the frames
+    // the headset showed, a handful on a loaded machine).
+    let k = assert_unplug_released(&take, unplug.t, "omega.7 unplugged");
+    let block = object_index(&take, "block-100g");
+    let y0 = take.frames[0].objects[block].translation.y;
+    let rise = take.frames[..k]
+        .iter()
+        .map(|r| r.objects[block].translation.y - y0)
+        .fold(f64::MIN, f64::max);
+    assert!(
+        rise > 0.04,
+        "the block was lifted (5 cm by the script) before the unplug: {rise:.4} m"
+    );
 }
