@@ -31,6 +31,17 @@ use std::time::{Duration, Instant};
 use graspxr::take::format::Take;
 use xr_common::{manifest, scratch};
 
+/// The sessions of this file run one at a time: each is a headset session with a 1.5 kHz fake
+/// servo thread, and on a 2-core CI machine three at once starve each other's loops (a lift that
+/// has not pushed yet when its first fault fires). Parallelism across test binaries is cargo's.
+static ONE_SESSION_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn one_session_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_SESSION_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 fn target_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_graspxr"))
         .parent()
@@ -381,6 +392,7 @@ fn assert_unplug_released(take: &Take, unplug_t: f64, what: &str) -> usize {
 
 #[test]
 fn every_fault_mid_grasp_zeroes_both_arms_and_an_unplug_ends_the_grasp_keeping_the_take() {
+    let _serial = one_session_at_a_time();
     // Contact lasts from the close (2.5–3.5 s) to the release (9.5–10.5 s): the block is
     // lifted 4.0–5.5, held until 7.5 and set down until 9.0. One fault every 0.7 s, so the
     // force has ramped back to most of its value (smoothstep over 1 s) before the next;
@@ -550,6 +562,7 @@ fn every_fault_mid_grasp_zeroes_both_arms_and_an_unplug_ends_the_grasp_keeping_t
 
 #[test]
 fn warm_motors_mid_grasp_then_a_crash_keeps_the_take_up_to_the_fault() {
+    let _serial = one_session_at_a_time();
     // Mid-lift (4.0–5.5 s): the fingertips rise, so the take's last height says how far the
     // take got on the script's clock.
     let mut s = Session::start(
@@ -623,6 +636,7 @@ fn warm_motors_mid_grasp_then_a_crash_keeps_the_take_up_to_the_fault() {
 
 #[test]
 fn a_force_dimension_arm_zeroes_on_a_comm_error_and_an_unplug_mid_grasp_ends_the_grasp() {
+    let _serial = one_session_at_a_time();
     // fake-dhd's fault kinds: a communication error while the block is held, then the USB
     // cable pulled while it is being set down. No servo thread there: the loop's own call
     // that meets the fault zeroes the force, on the fake's clock (wall time from open). The
