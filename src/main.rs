@@ -184,6 +184,26 @@ struct RunArgs {
     /// Haptic arms (`--device phantom` / `dhd`).
     #[command(flatten)]
     arms: graspxr::app::arms::ArmArgs,
+    /// Step through study Task 1–4's protocol (the panel shows instructions and the trial
+    /// counter, never the condition); `--device scripted`: the simulated participant.
+    #[arg(long, value_name = "TASK", conflicts_with = "study_results")]
+    study: Option<u32>,
+    /// Where the live study writes takes/, trials.csv, study.json and the report
+    /// (default out/study/live-task-N).
+    #[arg(long, value_name = "DIR", requires = "study")]
+    study_out: Option<PathBuf>,
+    /// The participant's id (the `participant` column; counterbalances the block order).
+    #[arg(long, value_name = "ID", default_value_t = 1, requires = "study")]
+    participant: u32,
+    /// Trials in the live study (blocks of 10; the study's default 20).
+    #[arg(long, value_name = "N", default_value_t = 20, requires = "study")]
+    study_trials: usize,
+    /// Seed of the protocol's order (and the simulated participant's variation).
+    #[arg(long, value_name = "S", default_value_t = 1, requires = "study")]
+    study_seed: u64,
+    /// Show a study directory's report in the panel and list its takes for review.
+    #[arg(long, value_name = "DIR")]
+    study_results: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -444,10 +464,46 @@ fn run_live(args: RunArgs) -> Result<()> {
         report: args.report,
         samples: args.samples,
         record: args.record,
+        study: live_study(
+            args.study,
+            args.study_out,
+            args.participant,
+            args.study_trials,
+            args.study_seed,
+            args.study_results,
+        )?,
     };
     let summary = graspxr::app::run::run(opts)?;
     eprintln!("{summary}");
     Ok(())
+}
+
+/// `run --study` / `--study-results` as the live session's study mode.
+fn live_study(
+    task: Option<u32>,
+    out: Option<PathBuf>,
+    participant: u32,
+    trials: usize,
+    seed: u64,
+    results: Option<PathBuf>,
+) -> Result<Option<graspxr::app::live::study::StudyMode>> {
+    use graspxr::app::live::study::{StudyMode, StudySetup};
+    use graspxr::study::protocol::StudyTask;
+    if let Some(dir) = results {
+        return Ok(Some(StudyMode::Results(dir)));
+    }
+    let Some(n) = task else {
+        return Ok(None);
+    };
+    let task = StudyTask::from_number(n)
+        .ok_or_else(|| anyhow::anyhow!("--study {n}: no such task; use 1, 2, 3 or 4"))?;
+    Ok(Some(StudyMode::Run(StudySetup {
+        task,
+        out: out.unwrap_or_else(|| StudySetup::default_out(task)),
+        participant,
+        trials,
+        seed,
+    })))
 }
 
 /// A [`clap::ValueEnum`] argument whose bad value is one line naming the good ones (clap's

@@ -26,6 +26,7 @@ fn options(dir: &std::path::Path, calibration: Option<PathBuf>) -> LiveOptions {
         calibration,
         workspace_scale: None,
         samples: None,
+        study: None,
     }
 }
 

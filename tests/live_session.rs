@@ -25,6 +25,7 @@ fn options(tag: &str) -> LiveOptions {
         calibration: None,
         workspace_scale: None,
         samples: None,
+        study: None,
     }
 }
 

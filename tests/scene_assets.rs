@@ -47,6 +47,7 @@ fn a_live_session_and_its_render_binding_build_each_object_once() {
         calibration: None,
         workspace_scale: None,
         samples: None,
+        study: None,
     };
     let before = builds();
     let session = LiveSession::start(&opts).expect("live session");

@@ -293,6 +293,7 @@ mod tests {
             calibration: None,
             workspace_scale: None,
             samples: None,
+            study: None,
         })
         .expect("the lift scene starts");
         let objects = session.scene.objects.len() + 1;

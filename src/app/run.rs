@@ -31,6 +31,10 @@ pub struct RunOptions {
     /// `--record`: record a take from the first tick (a haptic arm's session runs from the
     /// moment the arms are opened, before the headset or window shows it).
     pub record: bool,
+    /// `--study TASK` (with `--study-out`, `--participant`, `--study-trials`, `--study-seed`):
+    /// step through that task's protocol; `--study-results DIR`: show a study directory's
+    /// report in the panel and list its takes for review (src/app/live/study.rs).
+    pub study: Option<crate::app::live::study::StudyMode>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -57,12 +61,17 @@ pub fn run(opts: RunOptions) -> Result<String, RunError> {
         hand: opts.hand,
         device: choice.fingertips.live_device(),
         rate_hz: opts.rate_hz,
-        takes_dir: opts.takes_dir,
+        // Reviewing a study: its takes are the ones listed.
+        takes_dir: match &opts.study {
+            Some(crate::app::live::study::StudyMode::Results(dir)) => dir.join("takes"),
+            _ => opts.takes_dir,
+        },
         realtime_priority: true,
         calibration: choice.calibration,
         // Colocated in the headset (the drawn hand on the fingers), magnified on a desk.
         workspace_scale: headset_here.then_some(1.0),
         samples: opts.samples,
+        study: opts.study.clone(),
     };
     match choice.place {
         Place::Headset(system) => {

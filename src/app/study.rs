@@ -88,7 +88,7 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> StudyError {
 }
 
 /// The scene restricted to one target (the other objects stay where they are).
-fn scene_for(scene: &Scene, task: StudyTask, object: &str) -> Scene {
+pub fn scene_for(scene: &Scene, task: StudyTask, object: &str) -> Scene {
     let mut s = scene.clone();
     if task != StudyTask::Scratch {
         s.task.targets = vec![object.to_string()];
@@ -97,7 +97,7 @@ fn scene_for(scene: &Scene, task: StudyTask, object: &str) -> Scene {
 }
 
 /// The measures' context for `object`.
-fn context_for(
+pub fn context_for(
     scene: &Scene,
     assets: &Arc<SceneAssets>,
     task: StudyTask,
@@ -174,25 +174,26 @@ struct Shared<'a> {
     person: Participant,
 }
 
-fn run_attempt(
-    sh: &Shared,
+/// One attempt's tick as the simulated participant performs it (the study and a live
+/// `run --study` with the scripted operator build it the same way), its measures' context
+/// and its longest duration, seconds.
+#[allow(clippy::too_many_arguments)]
+pub fn attempt_tick(
+    scene: &Scene,
+    assets: &Arc<SceneAssets>,
+    hand: Morphology,
+    task: StudyTask,
+    person: &Participant,
+    model: Option<&Gpr>,
+    base: &TrialContext,
     spec: &TrialSpec,
     attempt: u32,
-) -> Result<(Outcome, Attempt), StudyError> {
-    let opts = sh.opts;
-    let scene = scene_for(sh.scene, opts.task, &spec.object);
-    let world = World::with_assets(&scene, sh.assets.clone())?;
-    let shape = scene.task.shape_for(sh.hand);
-    // A training grasp is shaped by what the training grasps before it taught (self-sampling,
-    // §8): the force-balance correction of φ (balance.rs) is one damped, linearised step per
-    // grasp, so it converges only if each grasp is measured under the previous correction.
-    // With every training grasp on θ_d (as before), six samples held six copies of the first
-    // step and the pawn's adaptive CV stopped at −27 %.
-    let model = (spec.condition.adaptive() || spec.condition == Condition::Training)
-        .then(|| sh.models.get(&spec.object))
-        .flatten();
+) -> Result<(Tick<World>, TrialContext, f64), StudyError> {
+    let scene = scene_for(scene, task, &spec.object);
+    let world = World::with_assets(&scene, assets.clone())?;
+    let shape = scene.task.shape_for(hand);
     let mut pipeline = pipeline_for(&world, shape, model.is_some());
-    let mut ctx = sh.contexts[&spec.object].clone();
+    let mut ctx = base.clone();
     if let Some(model) = model {
         pipeline.set_model(ctx.target, Some(model.clone()));
     }
@@ -200,8 +201,8 @@ fn run_attempt(
     // The participant's variation for this attempt: the same variation under either
     // condition draws the same motor choices; the condition changes only the senses.
     let variation = spec.variation_for_attempt(attempt);
-    let v = sh.person.trial(
-        opts.task.number() as u8,
+    let v = person.trial(
+        task.number() as u8,
         (variation & 0xffff_ffff) as u32,
         participant::Condition { haptics },
     );
@@ -210,7 +211,7 @@ fn run_attempt(
     let operator = v.operator(&plan, &config);
     ctx.phase_labels = plan.script.steps.iter().map(|(l, _)| l.clone()).collect();
     let max_s = operator.max_duration() + 0.5;
-    let mut tick = Tick::new(
+    let tick = Tick::new(
         pipeline,
         world,
         Box::new(operator),
@@ -218,6 +219,35 @@ fn run_attempt(
             haptics,
             ..TickConfig::default()
         },
+    )?;
+    Ok((tick, ctx, max_s))
+}
+
+fn run_attempt(
+    sh: &Shared,
+    spec: &TrialSpec,
+    attempt: u32,
+) -> Result<(Outcome, Attempt), StudyError> {
+    let opts = sh.opts;
+    let scene = scene_for(sh.scene, opts.task, &spec.object);
+    // A training grasp is shaped by what the training grasps before it taught (self-sampling,
+    // §8): the force-balance correction of φ (balance.rs) is one damped, linearised step per
+    // grasp, so it converges only if each grasp is measured under the previous correction.
+    // With every training grasp on θ_d (as before), six samples held six copies of the first
+    // step and the pawn's adaptive CV stopped at −27 %.
+    let model = (spec.condition.adaptive() || spec.condition == Condition::Training)
+        .then(|| sh.models.get(&spec.object))
+        .flatten();
+    let (mut tick, ctx, max_s) = attempt_tick(
+        sh.scene,
+        sh.assets,
+        sh.hand,
+        opts.task,
+        &sh.person,
+        model,
+        &sh.contexts[&spec.object],
+        spec,
+        attempt,
     )?;
     let take_rel = format!("takes/{}-a{attempt}.gxtake", spec.id());
     let take_path = opts.out.join(&take_rel);
@@ -272,7 +302,8 @@ fn run_attempt(
     ))
 }
 
-fn check_task(scene: &Scene, task: StudyTask) -> Result<(), StudyError> {
+/// The scene's task kind must be the study task's.
+pub fn check_task(scene: &Scene, task: StudyTask) -> Result<(), StudyError> {
     let (want, name) = match task {
         StudyTask::Lift | StudyTask::Adapt => (TaskKind::Lift, "lift"),
         StudyTask::Scratch => (TaskKind::Scratch, "scratch"),
@@ -526,6 +557,7 @@ pub fn participant_view(session: &protocol::Session) -> crate::ui::StudyView {
         instructions: d.instructions.to_string(),
         counter: d.counter,
         repeat: d.repeat,
+        running: None,
     }
 }
 

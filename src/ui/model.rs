@@ -159,6 +159,10 @@ pub enum StudyView {
         counter: String,
         /// This attempt repeats a failed one.
         repeat: bool,
+        /// A trial is being performed (the button ends it) or waits to start (the button
+        /// starts it); `None`: nothing to start (the session is over, or the simulated
+        /// operator runs the trials by itself).
+        running: Option<bool>,
     },
     Results {
         title: String,
@@ -253,4 +257,8 @@ pub enum UiAction {
     SetHaptics(bool),
     SetOverlays(Overlays),
     SetDisplay(DisplayMode),
+    /// Study: start the next trial, or end the one being performed.
+    StudyNext,
+    /// Study: the attempt being performed (or the last one) is done again, not counted.
+    StudyRedo,
 }

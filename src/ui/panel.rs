@@ -14,14 +14,14 @@ pub fn panel(ui: &mut Ui, model: &mut UiModel) -> Vec<UiAction> {
     // A study participant sees the protocol only: the shaping, adaptation and haptics
     // controls would tell (and let them change) the condition they are in.
     if matches!(model.study, Some(StudyView::Participant { .. })) {
-        study(ui, model);
+        study(ui, model, &mut actions);
         return actions;
     }
     shaping(ui, model, &mut actions);
     adaptation(ui, model, &mut actions);
     samples(ui, model, &mut actions);
     takes(ui, model, &mut actions);
-    study(ui, model);
+    study(ui, model, &mut actions);
     view(ui, model, &mut actions);
     status(ui, model);
     actions
@@ -299,23 +299,40 @@ fn view(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
 }
 
 /// The study protocol for the participant, or a study's results for review (issue 11).
-fn study(ui: &mut Ui, model: &UiModel) {
-    let Some(view) = &model.study else {
+fn study(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
+    let Some(view) = model.study.clone() else {
         return;
     };
+    let mut clicked = Vec::new();
     CollapsingHeader::new("Study")
         .default_open(true)
-        .show(ui, |ui| match view {
+        .show(ui, |ui| match &view {
             StudyView::Participant {
                 instructions,
                 counter,
                 repeat,
+                running,
             } => {
                 ui.heading(counter);
                 if *repeat {
                     ui.label("Once more: this trial is repeated.");
                 }
                 ui.label(instructions);
+                if let Some(running) = running {
+                    ui.horizontal(|ui| {
+                        let next = if *running { "End trial" } else { "Start trial" };
+                        let r = ui.button(next);
+                        clicked.push((next, r.rect));
+                        if r.clicked() {
+                            actions.push(UiAction::StudyNext);
+                        }
+                        let r = ui.button("Redo trial");
+                        clicked.push(("Redo trial", r.rect));
+                        if r.clicked() {
+                            actions.push(UiAction::StudyRedo);
+                        }
+                    });
+                }
             }
             StudyView::Results {
                 title,
@@ -338,6 +355,11 @@ fn study(ui: &mut Ui, model: &UiModel) {
                     });
             }
         });
+    for (label, r) in clicked {
+        model
+            .widget_rects
+            .push((label.to_string(), [r.min.x, r.min.y, r.max.x, r.max.y]));
+    }
 }
 
 fn status(ui: &mut Ui, model: &UiModel) {

@@ -9,6 +9,7 @@ use crate::grasp::adapt::Gpr;
 use crate::record::TickRecord;
 use crate::rt::runner::{Command, RtError, RtHandle};
 use crate::rt::stats::LoopSummary;
+use crate::rt::tick::Tick;
 use crate::sim::World;
 use crate::ui::LoopStatus;
 
@@ -134,6 +135,26 @@ impl LoopClient {
                 .flatten()
                 .count(),
             device,
+        }
+    }
+
+    /// The loop ended by itself (its device's script ended, with
+    /// `stop_when_device_finishes`).
+    pub fn ended(&self) -> bool {
+        self.thread.as_ref().is_some_and(|t| t.is_finished())
+    }
+
+    /// Stops the loop (device forces go to zero) and hands back its tick (device, world,
+    /// pipeline), so a study's next trial runs on the same device (`None`: built from bare
+    /// ends, or stopped before).
+    pub fn stop_tick(&mut self) -> Result<Option<Tick<World>>, LoopError> {
+        if !self.stopped {
+            let _ = self.ends.commands.push(Command::Stop);
+            self.stopped = true;
+        }
+        match self.thread.take() {
+            Some(rt) => Ok(Some(rt.join()?.tick)),
+            None => Ok(None),
         }
     }
 

@@ -29,6 +29,7 @@ pub mod recording;
 pub mod review;
 pub mod setup;
 pub mod shaping;
+pub mod study;
 #[cfg(test)]
 pub(crate) mod test_support;
 
@@ -92,6 +93,9 @@ pub struct LiveOptions {
     /// `run --samples FILE`: a sample library (or sample file) loaded at start for the scene
     /// object it names; its model is built on the trainer and shapes the hand from the start.
     pub samples: Option<PathBuf>,
+    /// `run --study TASK`: the live session steps through that task's protocol; or
+    /// `run --study-results DIR`: the panel shows that study's report ([`study`]).
+    pub study: Option<study::StudyMode>,
 }
 
 /// What the session keeps of a real haptic arm: its faults (shown as one line each in the
@@ -118,6 +122,12 @@ pub enum LiveError {
     Shaping(#[from] ShapingError),
     #[error(transparent)]
     Files(#[from] FileError),
+    #[error(transparent)]
+    Study(#[from] crate::app::study::StudyError),
+    #[error("the study's loop is gone; restart `graspxr run --study`")]
+    StudyLoop,
+    #[error("study recorder: {0}")]
+    StudyIo(String),
 }
 
 /// How long [`LiveSession::stop`] waits for the recorder to finish a take.
@@ -160,6 +170,10 @@ pub struct LiveSession {
     arm_watch: Option<ArmFaultWatcher>,
     /// Every arm fault line shown so far, in order (reports, tests).
     pub arm_faults: Vec<String>,
+    /// `run --study`: the protocol being stepped through.
+    study: Option<study::LiveStudy>,
+    /// Loop rate, Hz (a study restarts the loop at each attempt).
+    rate_hz: f64,
 }
 
 impl LiveSession {
@@ -167,7 +181,8 @@ impl LiveSession {
         let scene = Scene::load(&opts.scene)?;
         let hand = opts.hand.unwrap_or_else(|| scene.default_hand());
         let (tick, mouse) = setup::live_tick(opts, &scene, hand)?;
-        Self::from_tick(opts, scene, hand, tick, mouse)
+        Self::from_tick(opts, scene, hand, tick, mouse)?
+            .attach_study(opts, opts.device == LiveDevice::Scripted)
     }
 
     /// A session whose fingertips come from `device`, placed in the world already and
@@ -181,7 +196,7 @@ impl LiveSession {
         let scene = Scene::load(&opts.scene)?;
         let hand = opts.hand.unwrap_or_else(|| scene.default_hand());
         let tick = setup::colocated_tick(&scene, hand, device)?;
-        let mut session = Self::from_tick(opts, scene, hand, tick, None)?;
+        let mut session = Self::from_tick(opts, scene, hand, tick, None)?.attach_study(opts, false)?;
         session.model.status.device = label;
         Ok(session)
     }
@@ -198,7 +213,7 @@ impl LiveSession {
         let scene = Scene::load(&opts.scene)?;
         let hand = opts.hand.unwrap_or_else(|| scene.default_hand());
         let tick = setup::arm_tick(&scene, hand, device, scale)?;
-        let mut session = Self::from_tick(opts, scene, hand, tick, None)?;
+        let mut session = Self::from_tick(opts, scene, hand, tick, None)?.attach_study(opts, false)?;
         session.model.status.device = label;
         let watch = ArmFaultWatcher::spawn(link.faults.clone(), session.recording.flusher())
             .map_err(|e| DemoError::Io {
@@ -325,7 +340,42 @@ impl LiveSession {
             arm: None,
             arm_watch: None,
             arm_faults: Vec::new(),
+            study: None,
+            rate_hz: opts.rate_hz,
         })
+    }
+
+    /// `run --study`: the protocol this session steps through; `simulated`: the scripted
+    /// operator is the simulated participant (a new tick per attempt).
+    fn attach_study(mut self, opts: &LiveOptions, simulated: bool) -> Result<Self, DemoError> {
+        match &opts.study {
+            Some(study::StudyMode::Run(setup)) => {
+                let s = study::LiveStudy::new(
+                    setup.clone(),
+                    &self.scene,
+                    &self.assets,
+                    self.hand,
+                    simulated,
+                    opts.rate_hz,
+                    opts.realtime_priority,
+                )
+                .map_err(|e| DemoError::Io {
+                    path: "--study".into(),
+                    why: one_line(&e.to_string()),
+                })?;
+                self.study = Some(s);
+                self.model.study = self.study.as_ref().map(study::LiveStudy::view);
+            }
+            Some(study::StudyMode::Results(dir)) => {
+                let view = crate::app::study::results_view(dir).map_err(|e| DemoError::Io {
+                    path: "--study-results".into(),
+                    why: one_line(&e.to_string()),
+                })?;
+                self.model.study = Some(view);
+            }
+            None => {}
+        }
+        Ok(self)
     }
 
     /// Contact sounds on the sound card (silent after one warning without one), knowing
@@ -379,6 +429,7 @@ impl LiveSession {
         self.poll_shaping();
         self.poll_files();
         self.poll_arm();
+        self.study_poll();
     }
 
     /// A haptic arm's faults, shown on stderr as they happened ([`arm_faults`]: which also
@@ -636,6 +687,8 @@ impl LiveSession {
             UiAction::PlayPause => Review::play_pause(&mut self.model),
             UiAction::Seek(t) => Review::seek(&mut self.model, t),
             UiAction::SetOverlays(_) | UiAction::SetDisplay(_) => {}
+            UiAction::StudyNext => self.study_next()?,
+            UiAction::StudyRedo => self.study_redo()?,
         }
         Ok(())
     }

@@ -88,6 +88,33 @@ impl Recording {
         Ok(())
     }
 
+    /// Starts a take at `path` (a study trial's `takes/<trial>-a<attempt>.gxtake`,
+    /// replacing a redone attempt's), finishing one still open.
+    pub fn start_at(&mut self, path: PathBuf) -> Result<(), RecordingError> {
+        if self.open {
+            self.stop()?;
+        }
+        let header = self.header.clone();
+        self.recorder.begin(Box::new(move || {
+            if let Some(dir) = path.parent() {
+                std::fs::create_dir_all(dir).map_err(|source| TakeError::Write {
+                    path: dir.to_path_buf(),
+                    source,
+                })?;
+            }
+            if path.exists() {
+                std::fs::remove_file(&path).map_err(|source| TakeError::Write {
+                    path: path.clone(),
+                    source,
+                })?;
+            }
+            TakeWriter::create(&path, &header)
+        }))?;
+        self.open = true;
+        self.owed += 1;
+        Ok(())
+    }
+
     /// Finishes the take being recorded (nothing when none is).
     pub fn stop(&mut self) -> Result<(), RecordingError> {
         if !self.open {

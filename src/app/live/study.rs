@@ -1,0 +1,418 @@
+//! `graspxr run --study TASK`: the live session steps through the same [`Protocol`] as
+//! `graspxr study run` (issue 11), performed by a person (mouse, tracked hands, a haptic
+//! arm) or by the simulated participant (`--device scripted`).
+//!
+//! Each attempt runs on a fresh loop: the previous loop is stopped (device forces go to
+//! zero), its tick comes back with the device still open, the world and the pipeline are
+//! reset, the condition is set (haptics off = the tick zeroes the force to the device;
+//! Task 4: adaptation on or off), and the loop starts again recording
+//! `DIR/takes/<trial>-a<attempt>.gxtake`. The simulated participant gets a new tick per
+//! attempt instead ([`study::attempt_tick`], the one `study run` builds), so its trial
+//! variation and its senses under the condition are the study's.
+//!
+//! A person starts and ends each attempt with the panel's "Start trial" / "End trial" and
+//! discards one with "Redo trial" (headset: the same buttons on the panel quad, pointed at
+//! with the aim ray); an attempt also ends by
+//! itself when the simulated participant's script ends, or after [`PERSON_TRIAL_S`]. Each
+//! ended attempt is measured by the study's own [`metrics::evaluate`] on the take read back,
+//! becomes a `trials.csv` row, and moves the [`Session`] on (a failed first attempt is
+//! repeated once); after the last, `study.json` is written and [`report::report`] runs.
+//!
+//! The participant's panel shows the instructions, the object and "trial k of N" only,
+//! never the condition. Trial boundaries wait on the disk (the take is finished and read
+//! back, the row written): a few milliseconds between attempts, never during one.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use super::recording::Recording;
+use super::{FINISH_TIMEOUT, LiveError, LiveSession};
+use crate::app::demo::take_header;
+use crate::app::study::{self, StudyError};
+use crate::rt::runner::{self, RtConfig};
+use crate::rt::tick::Tick;
+use crate::sim::World;
+use crate::study::metrics::{self, TrialContext};
+use crate::study::participant::{Participant, ParticipantParams};
+use crate::study::protocol::{Outcome, Protocol, Session, StudyTask};
+use crate::study::report::{self, META_FILE, Report, StudyMeta, TRIALS_FILE};
+use crate::study::trial::{TrialRow, write_csv};
+use crate::take::format::Take;
+use crate::ui::StudyView;
+
+/// A person's attempt ends by itself after this much loop time, seconds (the longest
+/// simulated trial, lift and hold included, takes about 10 s).
+pub const PERSON_TRIAL_S: f64 = 30.0;
+
+/// What the session does with a study.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StudyMode {
+    /// `run --study TASK`: step through its protocol.
+    Run(StudySetup),
+    /// `run --study-results DIR`: show that study's report (its comparisons, with the
+    /// numbers, and one line per trial) in the panel.
+    Results(PathBuf),
+}
+
+/// What `run --study` asks for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StudySetup {
+    pub task: StudyTask,
+    /// `--study-out DIR` (default `out/study/live-task-N`).
+    pub out: PathBuf,
+    /// `--participant ID`: the `participant` column and the protocol's counterbalancing.
+    pub participant: u32,
+    /// `--study-trials N` (the study's default: two blocks of ten).
+    pub trials: usize,
+    /// `--study-seed S`: the protocol's order and, for the simulated participant, its
+    /// trial-to-trial variation.
+    pub seed: u64,
+}
+
+impl StudySetup {
+    pub fn default_out(task: StudyTask) -> PathBuf {
+        PathBuf::from("out/study").join(format!("live-task-{}", task.number()))
+    }
+}
+
+enum State {
+    /// Waiting for the person to start the current attempt.
+    Ready,
+    Running {
+        take: String,
+        ctx: Box<TrialContext>,
+        started_s: f64,
+    },
+    Done,
+}
+
+/// The live study's state, kept by [`LiveSession`].
+pub struct LiveStudy {
+    setup: StudySetup,
+    session: Session,
+    person: Participant,
+    contexts: BTreeMap<String, TrialContext>,
+    rows: Vec<TrialRow>,
+    state: State,
+    /// The simulated participant performs the trials (a new tick per attempt).
+    simulated: bool,
+    rate_hz: f64,
+    realtime_priority: bool,
+    /// The report, once the last trial is done.
+    pub report: Option<Report>,
+}
+
+fn io(path: &std::path::Path, e: impl std::fmt::Display) -> StudyError {
+    StudyError::Io {
+        path: path.display().to_string(),
+        why: e.to_string(),
+    }
+}
+
+impl LiveStudy {
+    /// The protocol for the session's scene; fails (one line) when the scene's task is not
+    /// the study task's.
+    pub fn new(
+        setup: StudySetup,
+        scene: &crate::sim::Scene,
+        assets: &std::sync::Arc<crate::sim::SceneAssets>,
+        hand: crate::grasp::shape::Morphology,
+        simulated: bool,
+        rate_hz: f64,
+        realtime_priority: bool,
+    ) -> Result<Self, StudyError> {
+        study::check_task(scene, setup.task)?;
+        let objects: Vec<String> = match setup.task {
+            StudyTask::Scratch => vec![scene.task.surface.clone().unwrap_or_default()],
+            _ => scene.task.targets.clone(),
+        };
+        let protocol = Protocol::generate(
+            setup.task,
+            &objects,
+            setup.trials,
+            setup.seed,
+            setup.participant,
+        )?;
+        let person = Participant::new(ParticipantParams::default(), setup.seed);
+        let mut contexts = BTreeMap::new();
+        for o in &objects {
+            let ctx = study::context_for(scene, assets, setup.task, hand, o, &person)?;
+            contexts.insert(o.clone(), ctx);
+        }
+        let takes = setup.out.join("takes");
+        std::fs::create_dir_all(&takes).map_err(|e| io(&takes, e))?;
+        Ok(Self {
+            setup,
+            session: Session::new(protocol),
+            person,
+            contexts,
+            rows: Vec::new(),
+            state: State::Ready,
+            simulated,
+            rate_hz,
+            realtime_priority,
+            report: None,
+        })
+    }
+
+    pub fn out(&self) -> &std::path::Path {
+        &self.setup.out
+    }
+
+    /// The rows written so far (one per ended attempt).
+    pub fn rows(&self) -> &[TrialRow] {
+        &self.rows
+    }
+
+    pub fn finished(&self) -> bool {
+        matches!(self.state, State::Done)
+    }
+
+    pub fn running(&self) -> bool {
+        matches!(self.state, State::Running { .. })
+    }
+
+    /// What the participant sees: instructions, object, counter; never the condition.
+    pub fn view(&self) -> StudyView {
+        let StudyView::Participant {
+            mut instructions,
+            counter,
+            repeat,
+            ..
+        } = study::participant_view(&self.session)
+        else {
+            unreachable!("participant_view makes a participant view")
+        };
+        if let Some((spec, _)) = self.session.current()
+            && self.contexts.len() > 1
+        {
+            instructions = format!("{instructions} Object: {}.", spec.object);
+        }
+        let running = match self.state {
+            State::Done => None,
+            _ if self.simulated => None,
+            State::Running { .. } => Some(true),
+            State::Ready => Some(false),
+        };
+        StudyView::Participant {
+            instructions,
+            counter,
+            repeat,
+            running,
+        }
+    }
+}
+
+impl LiveSession {
+    /// The live study, when `run --study` started one.
+    pub fn study(&self) -> Option<&LiveStudy> {
+        self.study.as_ref()
+    }
+
+    /// "Start trial" / "End trial".
+    pub(super) fn study_next(&mut self) -> Result<(), LiveError> {
+        let running = match &self.study {
+            Some(s) if s.finished() => return Ok(()),
+            Some(s) => s.running(),
+            None => return Ok(()),
+        };
+        if running {
+            self.study_end(false)
+        } else {
+            self.study_begin()
+        }
+    }
+
+    /// "Redo trial": the attempt being performed is discarded and waits to start again.
+    pub(super) fn study_redo(&mut self) -> Result<(), LiveError> {
+        if self.study.as_ref().is_some_and(LiveStudy::running) {
+            self.study_end(true)?;
+        }
+        Ok(())
+    }
+
+    /// Once per pump: an attempt ends by itself when the simulated participant's script
+    /// ends or a person's attempt runs past [`PERSON_TRIAL_S`]; the simulated participant
+    /// then starts the next.
+    pub(super) fn study_poll(&mut self) {
+        let Some(s) = &self.study else {
+            return;
+        };
+        let ended = match &s.state {
+            State::Running { started_s, .. } => {
+                if s.simulated {
+                    self.rt.ended()
+                } else {
+                    self.rt.latest().time_s - started_s > PERSON_TRIAL_S
+                }
+            }
+            _ => false,
+        };
+        let start = s.simulated && matches!(s.state, State::Ready);
+        let r = if ended {
+            self.study_end(false)
+        } else if start {
+            self.study_begin()
+        } else {
+            Ok(())
+        };
+        if let Err(e) = r {
+            self.fail(e);
+        }
+    }
+
+    fn show_study(&mut self) {
+        self.model.study = self.study.as_ref().map(LiveStudy::view);
+    }
+
+    /// Starts the current attempt under its condition, recording its take.
+    fn study_begin(&mut self) -> Result<(), LiveError> {
+        let Some(s) = &self.study else {
+            return Ok(());
+        };
+        let Some((spec, attempt)) = s.session.current() else {
+            return Ok(());
+        };
+        let spec = spec.clone();
+        let task = s.setup.task;
+        let base = s.contexts[&spec.object].clone();
+        let scene = study::scene_for(&self.scene, task, &spec.object);
+        let (tick, ctx): (Tick<World>, TrialContext) = if s.simulated {
+            let (tick, ctx, _) = study::attempt_tick(
+                &self.scene,
+                &self.assets,
+                self.hand,
+                task,
+                &s.person,
+                None,
+                &base,
+                &spec,
+                attempt,
+            )?;
+            (tick, ctx)
+        } else {
+            let mut tick = self.rt.stop_tick()?.ok_or(LiveError::StudyLoop)?;
+            tick.physics.reset();
+            tick.pipeline.reset();
+            tick.config.haptics = spec.condition.haptics();
+            if task == StudyTask::Adapt {
+                tick.pipeline.set_adaptation(spec.condition.adaptive());
+            }
+            (tick, base)
+        };
+        let mut header = take_header(&scene, self.hand, &tick.physics, self.rate_hz);
+        header.notes = format!(
+            "live study task {} participant {} block {} trial {} attempt {attempt} condition {} object {}",
+            task.number(),
+            s.setup.participant,
+            spec.block,
+            spec.trial,
+            spec.condition.name(),
+            spec.object
+        );
+        let take = format!("takes/{}-a{attempt}.gxtake", spec.id());
+        let path = s.setup.out.join(&take);
+        let (simulated, realtime_priority, rate_hz) = (s.simulated, s.realtime_priority, s.rate_hz);
+        let config = RtConfig {
+            rate_hz,
+            realtime_priority,
+            // The simulated participant's attempt ends with its script.
+            stop_when_device_finishes: simulated,
+            pacing: if tick.device().paces_loop() {
+                runner::Pacing::Device
+            } else {
+                runner::Pacing::Timer
+            },
+            ..RtConfig::default()
+        };
+        let started_s = tick.record().time_s;
+        // The old loop (if still running) stops here: its device forces go to zero.
+        self.rt.stop()?;
+        let (rt, records) = super::loop_client::LoopClient::connect(
+            runner::spawn(tick, config).map_err(super::loop_client::LoopError::from)?,
+        );
+        self.rt = rt;
+        self.recording = Recording::spawn(records, self.takes_dir.clone(), header)
+            .map_err(|e| LiveError::StudyIo(e.to_string()))?;
+        self.recording.start_at(path)?;
+        self.model.recording = true;
+        if let Some(s) = &mut self.study {
+            s.state = State::Running {
+                take,
+                ctx: Box::new(ctx),
+                started_s,
+            };
+        }
+        self.show_study();
+        Ok(())
+    }
+
+    /// Ends the attempt: its take is finished and measured; unless `redo`, it becomes a row
+    /// and the protocol moves on (after the last trial: `study.json` and the report).
+    fn study_end(&mut self, redo: bool) -> Result<(), LiveError> {
+        let finished = self.recording.finish(FINISH_TIMEOUT)?;
+        self.model.recording = false;
+        let Some(s) = &mut self.study else {
+            return Ok(());
+        };
+        let State::Running { take, ctx, .. } = std::mem::replace(&mut s.state, State::Ready)
+        else {
+            return Ok(());
+        };
+        if redo {
+            self.show_study();
+            return Ok(());
+        }
+        let path = s.setup.out.join(&take);
+        let (outcome, metrics) = match (finished, Take::open(&path)) {
+            (Some(_), Ok(t)) => metrics::evaluate(&t.frames, &ctx),
+            (_, Err(e)) => (
+                Outcome::Failed(format!("take not readable: {e}")),
+                Default::default(),
+            ),
+            (None, Ok(_)) => (Outcome::Failed("no take recorded".into()), Default::default()),
+        };
+        let (spec, attempt) = s.session.current().ok_or(LiveError::StudyLoop)?;
+        s.rows.push(TrialRow {
+            participant: s.setup.participant,
+            block: spec.block,
+            trial: spec.trial,
+            attempt,
+            condition: spec.condition,
+            object: spec.object.clone(),
+            variation: spec.variation_for_attempt(attempt),
+            pair: spec.pair,
+            outcome: outcome.clone(),
+            repeated: attempt == 1 && !outcome.is_ok(),
+            take,
+            metrics,
+        });
+        s.session.finish(outcome);
+        let out = s.setup.out.clone();
+        write_csv(&out.join(TRIALS_FILE), &s.rows).map_err(StudyError::from)?;
+        if s.session.current().is_none() {
+            s.state = State::Done;
+            let meta = StudyMeta {
+                task: s.setup.task,
+                scene: self.scene.name.clone(),
+                hand: self.hand.name().to_string(),
+                participant: if s.simulated {
+                    format!("simulated (seed {}), live", s.setup.seed)
+                } else {
+                    format!("live participant {}", s.setup.participant)
+                },
+                rate_hz: s.rate_hz,
+                log_rate_hz: s.rate_hz,
+                protocol: s.session.protocol.clone(),
+                contexts: s.contexts.clone(),
+                adaptation: None,
+            };
+            let meta_path = out.join(META_FILE);
+            let json = serde_json::to_string_pretty(&meta).map_err(|e| io(&meta_path, e))?;
+            std::fs::write(&meta_path, json).map_err(|e| io(&meta_path, e))?;
+            s.report = Some(report::report(&out).map_err(StudyError::from)?);
+        }
+        self.show_study();
+        Ok(())
+    }
+}
