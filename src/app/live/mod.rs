@@ -196,7 +196,8 @@ impl LiveSession {
         let scene = Scene::load(&opts.scene)?;
         let hand = opts.hand.unwrap_or_else(|| scene.default_hand());
         let tick = setup::colocated_tick(&scene, hand, device)?;
-        let mut session = Self::from_tick(opts, scene, hand, tick, None)?.attach_study(opts, false)?;
+        let mut session =
+            Self::from_tick(opts, scene, hand, tick, None)?.attach_study(opts, false)?;
         session.model.status.device = label;
         Ok(session)
     }
@@ -213,7 +214,8 @@ impl LiveSession {
         let scene = Scene::load(&opts.scene)?;
         let hand = opts.hand.unwrap_or_else(|| scene.default_hand());
         let tick = setup::arm_tick(&scene, hand, device, scale)?;
-        let mut session = Self::from_tick(opts, scene, hand, tick, None)?.attach_study(opts, false)?;
+        let mut session =
+            Self::from_tick(opts, scene, hand, tick, None)?.attach_study(opts, false)?;
         session.model.status.device = label;
         let watch = ArmFaultWatcher::spawn(link.faults.clone(), session.recording.flusher())
             .map_err(|e| DemoError::Io {

@@ -355,8 +355,7 @@ impl LiveSession {
         let Some(s) = &mut self.study else {
             return Ok(());
         };
-        let State::Running { take, ctx, .. } = std::mem::replace(&mut s.state, State::Ready)
-        else {
+        let State::Running { take, ctx, .. } = std::mem::replace(&mut s.state, State::Ready) else {
             return Ok(());
         };
         if redo {
@@ -370,7 +369,10 @@ impl LiveSession {
                 Outcome::Failed(format!("take not readable: {e}")),
                 Default::default(),
             ),
-            (None, Ok(_)) => (Outcome::Failed("no take recorded".into()), Default::default()),
+            (None, Ok(_)) => (
+                Outcome::Failed("no take recorded".into()),
+                Default::default(),
+            ),
         };
         let (spec, attempt) = s.session.current().ok_or(LiveError::StudyLoop)?;
         s.rows.push(TrialRow {
