@@ -266,3 +266,129 @@ fn a_person_starts_ends_and_redoes_attempts_from_the_panel() {
     }
     assert!(out.join("report.json").is_file());
 }
+
+/// Ends the child (SIGTERM, then SIGKILL) when the test ends, pass or fail.
+struct Kill(std::process::Child);
+impl Drop for Kill {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("kill")
+            .args(["-TERM", &self.0.id().to_string()])
+            .status();
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(2) {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn tool(name: &str) -> bool {
+    std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!("command -v {name}"))
+        .stdout(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// A display number no X server holds.
+fn free_display() -> u32 {
+    let start = 40 + (std::process::id() + 97) % 50;
+    (0..200)
+        .map(|i| 40 + (start - 40 + i) % 200)
+        .find(|n| {
+            !Path::new(&format!("/tmp/.X{n}-lock")).exists()
+                && !Path::new(&format!("/tmp/.X11-unix/X{n}")).exists()
+        })
+        .expect("a free X display number between 40 and 239")
+}
+
+/// The real command line in a real window (Xvfb, lavapipe): `graspxr run --desktop
+/// --device scripted --study 1` steps the simulated participant through the protocol and
+/// writes the study directory, report included.
+#[test]
+fn run_desktop_study_writes_the_study_directory() {
+    use std::process::{Command, Stdio};
+    assert!(
+        tool("Xvfb"),
+        "Xvfb is needed: scripts/test.sh installs it (apt-get install xvfb)"
+    );
+    let n = free_display();
+    let display = format!(":{n}");
+    let socket = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
+    let _xvfb = Kill(
+        Command::new("Xvfb")
+            .args([
+                display.as_str(),
+                "-screen",
+                "0",
+                "1024x768x24",
+                "-nolisten",
+                "tcp",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("Xvfb starts"),
+    );
+    let t0 = Instant::now();
+    while !socket.exists() {
+        assert!(t0.elapsed() < Duration::from_secs(20), "Xvfb did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let dir = std::env::temp_dir().join(format!("graspxr-study-desktop-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let runtime = dir.join("xdg");
+    std::fs::create_dir_all(&runtime).unwrap();
+    let out = dir.join("study");
+    let _app = Kill(
+        Command::new(env!("CARGO_BIN_EXE_graspxr"))
+            .args([
+                "run",
+                "--desktop",
+                "--device",
+                "scripted",
+                "--no-calibration",
+            ])
+            .args(["--size", "800x500", "--study", "1", "--study-trials", "2"])
+            .args(["--participant", "4", "--study-seed", "5"])
+            .arg("--study-out")
+            .arg(&out)
+            .arg("--takes")
+            .arg(dir.join("takes"))
+            .env("DISPLAY", &display)
+            .env("XDG_RUNTIME_DIR", &runtime)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("graspxr runs"),
+    );
+    let report = out.join("report.json");
+    let t0 = Instant::now();
+    while !report.is_file() {
+        assert!(
+            t0.elapsed() < TIMEOUT,
+            "timed out waiting for {}; trials.csv: {:?}",
+            report.display(),
+            std::fs::read_to_string(out.join("trials.csv")).ok()
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let rows = read_csv(&out.join("trials.csv")).unwrap();
+    let firsts: Vec<_> = rows.iter().filter(|r| r.attempt == 1).collect();
+    assert_eq!(firsts.len(), 2, "{rows:?}");
+    assert!(rows.iter().all(|r| r.participant == 4));
+    let mut conditions: Vec<&str> = firsts.iter().map(|r| r.condition.name()).collect();
+    conditions.sort();
+    assert_eq!(conditions, ["haptics", "no_haptics"]);
+    for r in &rows {
+        let (frames, _) = peak_applied_force(&out.join(&r.take));
+        assert!(frames > 1000, "{}: {frames} frames", r.take);
+    }
+    assert!(out.join("study.json").is_file() && out.join("report.md").is_file());
+}
