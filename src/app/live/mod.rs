@@ -358,8 +358,7 @@ impl LiveSession {
                     &self.assets,
                     self.hand,
                     simulated,
-                    opts.rate_hz,
-                    opts.realtime_priority,
+                    opts,
                 )
                 .map_err(|e| DemoError::Io {
                     path: "--study".into(),

@@ -98,6 +98,9 @@ pub struct LiveStudy {
     simulated: bool,
     rate_hz: f64,
     realtime_priority: bool,
+    /// Task 4 with the simulated participant: the model of `run --samples FILE`'s object,
+    /// which shapes its adaptive trials (as `study run --samples`).
+    models: BTreeMap<String, crate::grasp::adapt::Gpr>,
     /// The report, once the last trial is done.
     pub report: Option<Report>,
 }
@@ -118,9 +121,10 @@ impl LiveStudy {
         assets: &std::sync::Arc<crate::sim::SceneAssets>,
         hand: crate::grasp::shape::Morphology,
         simulated: bool,
-        rate_hz: f64,
-        realtime_priority: bool,
+        opts: &super::LiveOptions,
     ) -> Result<Self, StudyError> {
+        let (rate_hz, realtime_priority) = (opts.rate_hz, opts.realtime_priority);
+        let samples = opts.samples.as_deref();
         study::check_task(scene, setup.task)?;
         let objects: Vec<String> = match setup.task {
             StudyTask::Scratch => vec![scene.task.surface.clone().unwrap_or_default()],
@@ -139,6 +143,17 @@ impl LiveStudy {
             let ctx = study::context_for(scene, assets, setup.task, hand, o, &person)?;
             contexts.insert(o.clone(), ctx);
         }
+        let mut models = BTreeMap::new();
+        if let (StudyTask::Adapt, true, Some(path)) = (setup.task, simulated, samples) {
+            let lib = crate::grasp::adapt::SampleLibrary::load(path)?;
+            if let Some(ctx) = contexts.get(&lib.object) {
+                let name = lib.object.clone();
+                let lib = crate::app::demo::load_library(path, &name, hand, scene)?;
+                if let Some(m) = crate::grasp::adapt::Learner::new(lib, ctx.target)?.model() {
+                    models.insert(name, m);
+                }
+            }
+        }
         let takes = setup.out.join("takes");
         std::fs::create_dir_all(&takes).map_err(|e| io(&takes, e))?;
         Ok(Self {
@@ -151,6 +166,7 @@ impl LiveStudy {
             simulated,
             rate_hz,
             realtime_priority,
+            models,
             report: None,
         })
     }
@@ -284,7 +300,10 @@ impl LiveSession {
                 self.hand,
                 task,
                 &s.person,
-                None,
+                spec.condition
+                    .adaptive()
+                    .then(|| s.models.get(&spec.object))
+                    .flatten(),
                 &base,
                 &spec,
                 attempt,
