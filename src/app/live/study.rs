@@ -369,7 +369,15 @@ impl LiveSession {
     /// Ends the attempt: its take is finished and measured; unless `redo`, it becomes a row
     /// and the protocol moves on (after the last trial: `study.json` and the report).
     fn study_end(&mut self, redo: bool) -> Result<(), LiveError> {
-        let finished = self.recording.finish(FINISH_TIMEOUT)?;
+        // A loop that ended by itself (the simulated participant's script) let go of its
+        // record ring, and the recorder then finished the take and ended: there is nothing
+        // left to ask it, the take on disk is whole.
+        let ended = self.rt.ended();
+        let finished = match self.recording.finish(FINISH_TIMEOUT) {
+            Ok(f) => f.is_some() || ended,
+            Err(_) if ended => true,
+            Err(e) => return Err(e.into()),
+        };
         self.model.recording = false;
         let Some(s) = &mut self.study else {
             return Ok(());
@@ -383,12 +391,12 @@ impl LiveSession {
         }
         let path = s.setup.out.join(&take);
         let (outcome, metrics) = match (finished, Take::open(&path)) {
-            (Some(_), Ok(t)) => metrics::evaluate(&t.frames, &ctx),
+            (true, Ok(t)) => metrics::evaluate(&t.frames, &ctx),
             (_, Err(e)) => (
                 Outcome::Failed(format!("take not readable: {e}")),
                 Default::default(),
             ),
-            (None, Ok(_)) => (
+            (false, Ok(_)) => (
                 Outcome::Failed("no take recorded".into()),
                 Default::default(),
             ),
