@@ -429,11 +429,13 @@ impl HdArms {
             ..ServoShared::default()
         });
         lib.set_scheduler_rate(opts.rate_hz);
+        let mut rate_hz = opts.rate_hz;
         if lib.drain_errors() > 0 {
             lib.set_scheduler_rate(1000);
             lib.drain_errors();
+            rate_hz = 1000;
         }
-        let state = ServoState::new(
+        let mut state = ServoState::new(
             lib,
             handles,
             arms,
@@ -444,6 +446,7 @@ impl HdArms {
             command_out,
             shared.clone(),
         );
+        state.servo_period_s = 1.0 / f64::from(rate_hz.max(1));
         let sched = lib.schedule_servo(state);
         lib.start_scheduler();
         lib.make_current(handles[0]);

@@ -217,6 +217,10 @@ pub struct ServoState {
     prev_published: Option<Instant>,
     /// The force each arm was last given (device frame), for the servo-side slew limit.
     last_out: [DVec3; 2],
+    /// The scheduler's nominal period, s: the device holds each commanded force for one such
+    /// tick, so the slew step is bounded by it even when a late callback measures a longer gap
+    /// on our clock (else a starved thread would hand the device a larger step per tick).
+    pub servo_period_s: f64,
 }
 
 impl ServoState {
@@ -254,6 +258,7 @@ impl ServoState {
             last_answer: None,
             prev_published: None,
             last_out: [DVec3::ZERO; 2],
+            servo_period_s: 1e-3,
         }
     }
 
@@ -474,7 +479,7 @@ impl ServoCallback for ServoState {
             self.ramp.restart();
         }
         let gain = if zero { 0.0 } else { self.ramp.advance(dt) };
-        let max_step = SLEW_N_PER_S * dt.max(1e-4);
+        let max_step = SLEW_N_PER_S * dt.max(1e-4).min(self.servo_period_s);
         for (i, &force) in forces.iter().enumerate().take(self.arms) {
             let target = cap_force(force * gain, self.continuous_n[i]);
             // Removing force is immediate; adding it is slew-limited.
