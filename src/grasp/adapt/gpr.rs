@@ -2,8 +2,8 @@
 //! (eq 16–18; Rasmussen & Williams 2006, algorithm 2.1).
 //!
 //! Layout is chosen for the real-time call, not for elegance:
-//! - contexts are stored as three separate coordinate arrays (and a scaled copy for the
-//!   predict path), so the kernel row k_* is one straight loop over contiguous memory;
+//! - contexts are stored as three separate coordinate arrays, so the kernel row k_* is one
+//!   straight loop over contiguous memory;
 //! - α = K⁻¹(Θ_S − Θ_d)ᵀ is kept twice. Column-major (one contiguous column of length m per
 //!   output) for the training side ([`Gpr::add`], [`Gpr::alpha_column`]); and sample-major,
 //!   each sample's 3n coefficients padded to a multiple of four, for prediction: the mean
@@ -13,22 +13,8 @@
 //!   substitution reads rows contiguously and adding a sample appends one row without
 //!   moving anything.
 //!
-//! The mean is one fused pass (issue 12): per block of four samples, the kernel values
-//! k_s = 2^(log₂σ_f² − |c′ − c′_s|²) (contexts pre-scaled by √(log₂e/2l²), so no per-sample
-//! multiply by −1/2l² or σ_f²), a branch-free 2^x (degree-10 polynomial, Estrin's form,
-//! exponent by integer add), then the axpy of those four rows while k is still in registers.
-//! Measured in a stand-alone copy of both kernels (same process, alternating, 2-vCPU AMD
-//! EPYC Zen 2 VM at load 8–13): m = 1000, n = 5: 4.2–4.5 µs → 3.3–3.6 µs p50; the axpy
-//! alone streams 128 B of α per sample from L2 and is 1.4–2.0 µs of that. Not yet at the
-//! issue-12 target of 3 µs; see the issue for the release-bench figures.
-//!
-//! Accuracy: every kernel value has relative error ≤ 1e-15 (the 2^x polynomial ≤ 3.1e-16,
-//! plus rounding of its argument, ≤ a few 2⁻⁵² × |c′|·|c′ − c′_s| in length-scale units), so
-//! the mean's error is ≤ ~1e-15 · Σ_s |k_s α_s| per output (unit test: ≤ 1e-12 of it, against
-//! libm's exp and the column-major evaluation).
-//!
-//! The predict path (the fused kernel row and axpy, the triangular solve of the variance)
-//! is compiled twice and chosen at run time by CPU feature detection (pulp):
+//! The predict path (kernel row with a polynomial `exp`, the axpy, the triangular solve of
+//! the variance) is compiled twice and chosen at run time by CPU feature detection (pulp):
 //! x86-64-v3 (AVX2 + FMA) where the CPU has it, the portable baseline otherwise, so a
 //! release binary stays generic x86-64. [`simd_path`] says which one runs. Both are exact
 //! f64: they differ only in FMA rounding (≤ 1 ulp per operation), far inside the 1e-9
@@ -40,8 +26,7 @@
 //! # Invariants the training side maintains
 //! After any change to α (`alpha`), the contexts (`cx`, `cy`, `cz`) or `m`, call
 //! [`Gpr::sync_predict`] (it repacks `rows` from `alpha`, O(m·3n)); `refactor` and `add`
-//! do; it also refreshes the scaled contexts `px`/`py`/`pz`, `pscale` and `plog2_sf2`.
-//! Prediction reads only `px`/`py`/`pz`/`rows`/`pscale`/`plog2_sf2`/`sf2` and the first `m`
+//! do. Prediction reads only `cx`/`cy`/`cz`/`rows`/`sf2`/`neg_inv_2l2` and the first `m`
 //! samples; `rows` has `cap · stride` entries, the padding lanes of each row are zero, and
 //! one kernel row (one length scale and σ_f for all outputs) serves every output.
 
@@ -88,15 +73,6 @@ pub struct Gpr {
     rows: Vec<f64>,
     /// 3n rounded up to a multiple of four (≤ [`MAX_STRIDE`]).
     stride: usize,
-    /// The predict path's contexts, scaled by `pscale` = √(log₂e/2l²) so that the kernel
-    /// is 2^(log₂σ_f² − |c′ − c′_s|²): no multiply by −1/2l² or σ_f² per sample. Kept equal
-    /// to `cx`/`cy`/`cz` × `pscale` by [`Gpr::sync_predict`].
-    px: Vec<f64>,
-    py: Vec<f64>,
-    pz: Vec<f64>,
-    pscale: f64,
-    /// log₂σ_f², the predict path's kernel amplitude as an exponent.
-    plog2_sf2: f64,
     /// Scratch: k_* (length cap).
     kstar: Vec<f64>,
     /// Scratch: v = L⁻¹k_* (length cap).
@@ -145,7 +121,7 @@ impl Gpr {
             prior,
             hyper,
             sf2: hyper.sigma_f * hyper.sigma_f,
-            neg_inv_2l2: neg_inv_2l2_of(l),
+            neg_inv_2l2: -1.0 / (2.0 * l * l),
             sn2: hyper.sigma_n * hyper.sigma_n,
             dim,
             m: 0,
@@ -158,11 +134,6 @@ impl Gpr {
             alpha: vec![0.0; capacity * dim],
             rows: vec![0.0; capacity * stride],
             stride,
-            px: vec![0.0; capacity],
-            py: vec![0.0; capacity],
-            pz: vec![0.0; capacity],
-            pscale: (-neg_inv_2l2_of(l) * std::f64::consts::LOG2_E).sqrt(),
-            plog2_sf2: (hyper.sigma_f * hyper.sigma_f).log2(),
             kstar: vec![0.0; capacity],
             v: vec![0.0; capacity],
             noise: Vec::new(),
@@ -249,7 +220,7 @@ impl Gpr {
         // A hand-set value overrides per-target ones (the panel's sliders).
         next.targets = None;
         next.sf2 = hyper.sigma_f * hyper.sigma_f;
-        next.neg_inv_2l2 = neg_inv_2l2_of(hyper.length_scale);
+        next.neg_inv_2l2 = -1.0 / (2.0 * hyper.length_scale * hyper.length_scale);
         next.sn2 = hyper.sigma_n * hyper.sigma_n;
         next.refactor()?;
         *self = next;
@@ -325,18 +296,6 @@ impl Gpr {
     /// for the first `m` samples. O(m·3n); see the module's invariants.
     fn sync_predict(&mut self) {
         let (m, dim, cap, stride) = (self.m, self.dim, self.cap, self.stride);
-        let scale = (-self.neg_inv_2l2 * std::f64::consts::LOG2_E).sqrt();
-        self.pscale = scale;
-        self.plog2_sf2 = self.sf2.log2();
-        for (p, c) in [
-            (&mut self.px, &self.cx),
-            (&mut self.py, &self.cy),
-            (&mut self.pz, &self.cz),
-        ] {
-            for (p, c) in p[..m].iter_mut().zip(&c[..m]) {
-                *p = c * scale;
-            }
-        }
         for (s, row) in self.rows.chunks_exact_mut(stride).take(m).enumerate() {
             for (j, r) in row.iter_mut().enumerate() {
                 *r = if j < dim {
@@ -536,11 +495,12 @@ impl Gpr {
         let m = self.m;
         let mut acc = [0.0; MAX_STRIDE];
         dispatch(Mean {
-            c: c * self.pscale,
-            log2_sf2: self.plog2_sf2,
-            xs: &self.px[..m],
-            ys: &self.py[..m],
-            zs: &self.pz[..m],
+            c,
+            sf2: self.sf2,
+            g: self.neg_inv_2l2,
+            xs: &self.cx[..m],
+            ys: &self.cy[..m],
+            zs: &self.cz[..m],
             rows: &self.rows[..m * self.stride],
             stride: self.stride,
             k: &mut self.kstar[..m],
@@ -619,9 +579,6 @@ impl Gpr {
             &mut self.cx,
             &mut self.cy,
             &mut self.cz,
-            &mut self.px,
-            &mut self.py,
-            &mut self.pz,
             &mut self.kstar,
             &mut self.v,
         ] {
@@ -683,16 +640,12 @@ fn fma<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
     if FMA { a.mul_add(b, c) } else { a * b + c }
 }
 
-/// Eq 16 and 18 for one query, fused: for each block of four samples the kernel values
-/// k[s] = σ_f² exp(−|c − c_s|²/2l²) = 2^(log₂σ_f² − |c′ − c′_s|²) (contexts pre-scaled, see
-/// `Gpr::px`) are computed four-wide by [`exp2_v`], stored (the variance needs k_*), and
-/// folded into acc = Σ_s k[s]·α_s over the sample-major rows while still in registers. Two
-/// blocks per step: two independent exp evaluations and two accumulator sets keep the FMA
-/// units busy across the polynomial's latency.
+/// Eq 16 and 18 for one query: k[s] = σ_f² exp(−|c − c_s|²/2l²), then acc = Σ_s k[s]·α_s
+/// over the sample-major rows.
 struct Mean<'a> {
-    /// The query, scaled like the contexts.
     c: DVec3,
-    log2_sf2: f64,
+    sf2: f64,
+    g: f64,
     xs: &'a [f64],
     ys: &'a [f64],
     zs: &'a [f64],
@@ -706,83 +659,49 @@ impl Kernel for Mean<'_> {
     type Out = ();
     #[inline(always)]
     fn run<const FMA: bool>(self) {
+        let (c, sf2, g) = (self.c, self.sf2, self.g);
+        for (((k, &x), &y), &z) in self.k.iter_mut().zip(self.xs).zip(self.ys).zip(self.zs) {
+            let (dx, dy, dz) = (x - c.x, y - c.y, z - c.z);
+            let d2 = fma::<FMA>(dz, dz, fma::<FMA>(dy, dy, dx * dx));
+            *k = sf2 * fast_exp_with::<FMA>(d2 * g);
+        }
+        let (k, rows, acc) = (&*self.k, self.rows, self.acc);
         match self.stride {
-            4 => self.fused::<4, FMA>(),
-            8 => self.fused::<8, FMA>(),
-            12 => self.fused::<12, FMA>(),
-            16 => self.fused::<16, FMA>(),
-            _ => self.fused::<MAX_STRIDE, FMA>(),
+            4 => axpy_rows::<4, FMA>(k, rows, acc),
+            8 => axpy_rows::<8, FMA>(k, rows, acc),
+            12 => axpy_rows::<12, FMA>(k, rows, acc),
+            16 => axpy_rows::<16, FMA>(k, rows, acc),
+            _ => axpy_rows::<MAX_STRIDE, FMA>(k, rows, acc),
         }
     }
 }
 
-/// Four f64 lanes: one AVX2 register on the x86-64-v3 path, two SSE2 registers otherwise.
-type F4 = [f64; 4];
-
+/// acc[..W] = Σ_s k[s]·rows[s·W..(s+1)·W]. Two samples per step into two accumulator sets,
+/// so 2·W/4 independent FMA chains hide the FMA latency; W is a constant, so each row is a
+/// few whole-register FMAs with no bounds checks.
 #[inline(always)]
-fn lanes(f: impl Fn(usize) -> f64) -> F4 {
-    [f(0), f(1), f(2), f(3)]
-}
-
-impl Mean<'_> {
-    /// The fused pass with row width `W` (a constant, so each row is W/4 whole-register
-    /// FMAs with no bounds checks).
-    #[inline(always)]
-    fn fused<const W: usize, const FMA: bool>(self) {
-        const BLOCK: usize = 8;
-        let (c, l2) = (self.c, self.log2_sf2);
-        let m = self.k.len();
-        let whole = m - m % BLOCK;
-        // log₂ k = log₂σ_f² − dx² − dy² − dz², as three fused negated multiply-adds.
-        let log2_k = |x: f64, y: f64, z: f64| {
-            let (dx, dy, dz) = (x - c.x, y - c.y, z - c.z);
-            fma::<FMA>(-dx, dx, fma::<FMA>(-dy, dy, fma::<FMA>(-dz, dz, l2)))
-        };
-        let mut a0 = [0.0; W];
-        let mut a1 = [0.0; W];
-        let blocks = self.xs[..whole]
-            .chunks_exact(BLOCK)
-            .zip(self.ys[..whole].chunks_exact(BLOCK))
-            .zip(self.zs[..whole].chunks_exact(BLOCK))
-            .zip(self.k[..whole].chunks_exact_mut(BLOCK))
-            .zip(self.rows[..whole * W].chunks_exact(BLOCK * W));
-        for ((((x, y), z), k), r) in blocks {
-            let e0 = exp2_v::<FMA>(lanes(|i| log2_k(x[i], y[i], z[i])));
-            let e1 = exp2_v::<FMA>(lanes(|i| log2_k(x[4 + i], y[4 + i], z[4 + i])));
-            k[..4].copy_from_slice(&e0);
-            k[4..].copy_from_slice(&e1);
-            let (ra, rb) = r.split_at(4 * W);
-            for (e, r) in [(e0, ra), (e1, rb)] {
-                let (r0, r) = r.split_at(W);
-                let (r1, r) = r.split_at(W);
-                let (r2, r3) = r.split_at(W);
-                for j in 0..W {
-                    a0[j] = fma::<FMA>(e[0], r0[j], a0[j]);
-                    a1[j] = fma::<FMA>(e[1], r1[j], a1[j]);
-                }
-                for j in 0..W {
-                    a0[j] = fma::<FMA>(e[2], r2[j], a0[j]);
-                    a1[j] = fma::<FMA>(e[3], r3[j], a1[j]);
-                }
-            }
+fn axpy_rows<const W: usize, const FMA: bool>(k: &[f64], rows: &[f64], acc: &mut [f64]) {
+    let mut a0 = [0.0; W];
+    let mut a1 = [0.0; W];
+    let pairs = rows.chunks_exact(2 * W);
+    let last = pairs.remainder();
+    let kp = k.chunks_exact(2);
+    let k_last = kp.remainder();
+    for (r, kk) in pairs.zip(kp) {
+        let (r0, r1) = r.split_at(W);
+        let (k0, k1) = (kk[0], kk[1]);
+        for j in 0..W {
+            a0[j] = fma::<FMA>(k0, r0[j], a0[j]);
+            a1[j] = fma::<FMA>(k1, r1[j], a1[j]);
         }
-        // The last m mod 8 samples, one at a time.
-        let tail = self.k[whole..]
-            .iter_mut()
-            .zip(&self.xs[whole..m])
-            .zip(&self.ys[whole..m])
-            .zip(&self.zs[whole..m])
-            .zip(self.rows[whole * W..m * W].chunks_exact(W));
-        for ((((k, &x), &y), &z), r) in tail {
-            let e = exp2_v::<FMA>([log2_k(x, y, z); 4])[0];
-            *k = e;
-            for j in 0..W {
-                a0[j] = fma::<FMA>(e, r[j], a0[j]);
-            }
+    }
+    if let (Some(&k0), true) = (k_last.first(), last.len() == W) {
+        for j in 0..W {
+            a0[j] = fma::<FMA>(k0, last[j], a0[j]);
         }
-        for ((o, x), y) in self.acc.iter_mut().zip(a0).zip(a1) {
-            *o = x + y;
-        }
+    }
+    for ((o, x), y) in acc.iter_mut().zip(a0).zip(a1) {
+        *o = x + y;
     }
 }
 
@@ -914,55 +833,6 @@ fn fast_exp_with<const FMA: bool>(x: f64) -> f64 {
     if x < -700.0 { 0.0 } else { y }
 }
 
-/// −1/(2l²), the squared-exponential's exponent factor (eq 16).
-fn neg_inv_2l2_of(l: f64) -> f64 {
-    -1.0 / (2.0 * l * l)
-}
-
-/// 2^a on four lanes for the predict path, branch-free: a = n + f with n = round(a) and
-/// |f| ≤ 1/2 (exact), 2^f by a degree-10 polynomial interpolating at the Chebyshev nodes of
-/// [−1/2, 1/2] (absolute error 2.2e-16 there, so relative ≤ 3.1e-16 on 2^f ∈ [0.71, 1.42]),
-/// evaluated in Estrin's form (a chain of 5 operations, not Horner's 10), and n added to the
-/// result's exponent bits by an integer add (no multiply). a is clamped at −1000: a kernel
-/// value below 2^−1000·σ_f² comes out as about 2^−1000·σ_f² instead, which cannot change a
-/// prediction. Relative error against libm ≤ 1e-15 (tested).
-#[inline(always)]
-fn exp2_v<const FMA: bool>(a: F4) -> F4 {
-    // 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
-    const SHIFT: f64 = 6_755_399_441_055_744.0;
-    // P[1] is the fitted coefficient, 4.6e-15 away from ln 2 on purpose.
-    #[allow(clippy::approx_constant)]
-    const P: [f64; 11] = [
-        1.0,
-        0.69314718055995,
-        0.24022650695910097,
-        0.05550410866444772,
-        0.009618129107606888,
-        0.0013333558230164974,
-        0.0001540353044173605,
-        1.5252657260200837e-05,
-        1.321544258792169e-06,
-        1.0208690299958306e-07,
-        7.072585949269223e-09,
-    ];
-    let a = lanes(|i| if a[i] < -1000.0 { -1000.0 } else { a[i] });
-    let t = lanes(|i| a[i] + SHIFT);
-    let p = lanes(|i| {
-        let f = a[i] - (t[i] - SHIFT);
-        let f2 = f * f;
-        let f4 = f2 * f2;
-        let f8 = f4 * f4;
-        let q = |k: usize| fma::<FMA>(P[k + 1], f, P[k]);
-        let s0 = fma::<FMA>(q(2), f2, q(0));
-        let s1 = fma::<FMA>(q(6), f2, q(4));
-        let s2 = fma::<FMA>(P[10], f2, q(8));
-        fma::<FMA>(s2, f8, fma::<FMA>(s1, f4, s0))
-    });
-    // t's low mantissa bits hold n (two's complement); shifted into the exponent field they
-    // add n to p's exponent, SHIFT's own bits falling off the top.
-    lanes(|i| f64::from_bits(p[i].to_bits().wrapping_add(t[i].to_bits() << 52)))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -995,41 +865,6 @@ mod tests {
         assert!(worst < 1e-15, "worst relative error {worst:e}");
         assert_eq!(fast_exp_with::<true>(0.0), 1.0);
         assert_eq!(fast_exp_with::<true>(-800.0), 0.0);
-    }
-
-    #[test]
-    fn exp2_v_matches_std() {
-        for fma in [false, true] {
-            let mut worst: f64 = 0.0;
-            let mut a = 3.0f64;
-            // Down to the clamp at −1000 (x ≥ a − 0.5).
-            while a > -999.0 {
-                let x = [a, a - 0.001, a - 0.37, a - 0.5];
-                let got = if fma {
-                    exp2_v::<true>(x)
-                } else {
-                    exp2_v::<false>(x)
-                };
-                for (g, x) in got.iter().zip(x) {
-                    let want = x.exp2();
-                    worst = worst.max(((g - want) / want).abs());
-                }
-                a -= 0.0137;
-            }
-            assert!(worst < 1e-15, "fma {fma}: worst relative error {worst:e}");
-            let at = |x: f64| {
-                if fma {
-                    exp2_v::<true>([x; 4])[0]
-                } else {
-                    exp2_v::<false>([x; 4])[0]
-                }
-            };
-            assert_eq!(at(0.0), 1.0);
-            assert_eq!(at(-3.0), 0.125);
-            // Clamped: far samples weigh ~2^-1000, never garbage or a negative value.
-            let far = at(-5000.0);
-            assert!(far > 0.0 && far <= 2f64.powi(-999), "{far:e}");
-        }
     }
 
     /// A model of `n` fingers and `m` samples with scattered contexts and shapes.
@@ -1106,11 +941,12 @@ mod tests {
                     let mut run = |fma: bool| {
                         let mut acc = [0.0; MAX_STRIDE];
                         let op = Mean {
-                            c: c * g.pscale,
-                            log2_sf2: g.plog2_sf2,
-                            xs: &g.px[..m],
-                            ys: &g.py[..m],
-                            zs: &g.pz[..m],
+                            c,
+                            sf2: g.sf2,
+                            g: g.neg_inv_2l2,
+                            xs: &g.cx[..m],
+                            ys: &g.cy[..m],
+                            zs: &g.cz[..m],
                             rows: &g.rows[..m * g.stride],
                             stride: g.stride,
                             k: &mut g.kstar[..m],
