@@ -364,19 +364,15 @@ pub fn run(opts: &StudyOptions) -> Result<Report, StudyError> {
         person,
     };
     let mut rows: Vec<TrialRow> = Vec::new();
-    let to_row = |spec: &TrialSpec, attempt: u32, outcome: &Outcome, a: &Attempt| TrialRow {
-        participant,
-        block: spec.block,
-        trial: spec.trial,
-        attempt,
-        condition: spec.condition,
-        object: spec.object.clone(),
-        variation: spec.variation_for_attempt(attempt),
-        pair: spec.pair,
-        outcome: outcome.clone(),
-        repeated: attempt == 1 && !outcome.is_ok(),
-        take: a.take.clone(),
-        metrics: a.metrics.clone(),
+    let to_row = |spec: &TrialSpec, attempt: u32, outcome: &Outcome, a: &Attempt| {
+        TrialRow::of_attempt(
+            participant,
+            spec,
+            attempt,
+            outcome.clone(),
+            a.take.clone(),
+            a.metrics.clone(),
+        )
     };
     let run_specs =
         |sh: &Shared, specs: &[TrialSpec]| {

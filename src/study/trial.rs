@@ -2,7 +2,7 @@
 //! cells are absent values (the event did not happen), never zeros.
 
 use super::metrics::{METRIC_NAMES, TrialMetrics};
-use super::protocol::{Condition, Outcome};
+use super::protocol::{Condition, Outcome, TrialSpec};
 use std::path::{Path, PathBuf};
 
 /// One attempt at one trial, as `trials.csv` stores it.
@@ -24,6 +24,34 @@ pub struct TrialRow {
     /// The take, relative to the study directory.
     pub take: String,
     pub metrics: TrialMetrics,
+}
+
+impl TrialRow {
+    /// The row of one attempt at `spec`, measured (the offline study and the live one write
+    /// the same rows); a failed first attempt is marked as repeated.
+    pub fn of_attempt(
+        participant: u32,
+        spec: &TrialSpec,
+        attempt: u32,
+        outcome: Outcome,
+        take: String,
+        metrics: TrialMetrics,
+    ) -> Self {
+        Self {
+            participant,
+            block: spec.block,
+            trial: spec.trial,
+            attempt,
+            condition: spec.condition,
+            object: spec.object.clone(),
+            variation: spec.variation_for_attempt(attempt),
+            pair: spec.pair,
+            repeated: attempt == 1 && !outcome.is_ok(),
+            outcome,
+            take,
+            metrics,
+        }
+    }
 }
 
 /// Column names before the metrics.

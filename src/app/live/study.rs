@@ -402,20 +402,14 @@ impl LiveSession {
             ),
         };
         let (spec, attempt) = s.session.current().ok_or(LiveError::StudyLoop)?;
-        s.rows.push(TrialRow {
-            participant: s.setup.participant,
-            block: spec.block,
-            trial: spec.trial,
+        s.rows.push(TrialRow::of_attempt(
+            s.setup.participant,
+            spec,
             attempt,
-            condition: spec.condition,
-            object: spec.object.clone(),
-            variation: spec.variation_for_attempt(attempt),
-            pair: spec.pair,
-            outcome: outcome.clone(),
-            repeated: attempt == 1 && !outcome.is_ok(),
+            outcome.clone(),
             take,
             metrics,
-        });
+        ));
         s.session.finish(outcome);
         let out = s.setup.out.clone();
         write_csv(&out.join(TRIALS_FILE), &s.rows).map_err(StudyError::from)?;
