@@ -75,7 +75,9 @@ fn two_sided(t: f64, df: f64) -> Option<f64> {
         return None;
     }
     let dist = StudentsT::new(0.0, 1.0, df).ok()?;
-    Some((2.0 * (1.0 - dist.cdf(t.abs()))).clamp(0.0, 1.0))
+    // The survival function, not 1 − cdf: 1 − cdf rounds to 0 below ~1e-16, so a strong
+    // effect printed p = 0.0; sf keeps the tail down to f64's range.
+    Some((2.0 * dist.sf(t.abs())).clamp(0.0, 1.0))
 }
 
 /// Student's paired t-test on `a[i] − b[i]`.
@@ -174,6 +176,15 @@ mod tests {
         assert_eq!(paired_t(&[1.0, 1.0], &[1.0, 1.0]).p_value, None);
         assert_eq!(paired_t(&[2.0, 3.0], &[1.0, 2.0]).p_value, Some(0.0));
         assert_eq!(welch_t(&[1.0, 2.0], &[5.0]).p_value, None);
+    }
+
+    #[test]
+    fn a_strong_effect_keeps_a_p_value_below_double_rounding() {
+        // df = 1 is the Cauchy distribution: two-sided p = 2·atan(1/t)/π ≈ 2/(π t). At
+        // t = 1e17 that is 6.366e-18, which 2·(1 − cdf) rounds to exactly 0.
+        let p = two_sided(1e17, 1.0).unwrap();
+        let exact = 2.0 / (std::f64::consts::PI * 1e17);
+        assert!((p / exact - 1.0).abs() < 1e-6, "p = {p:e}, exact {exact:e}");
     }
 
     #[test]

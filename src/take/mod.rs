@@ -122,4 +122,10 @@ pub enum TakeError {
     InvalidInput { path: PathBuf, reason: String },
     #[error("recorder thread for {path} panicked; the take holds every chunk written before it")]
     RecorderPanicked { path: PathBuf },
+    /// The live session's recorder thread is gone: it ended after a failure it reported
+    /// then (a write error on its take), or it panicked.
+    #[error(
+        "the session's recorder thread has stopped (its error was reported when it happened); restart the session to record again"
+    )]
+    RecorderStopped,
 }

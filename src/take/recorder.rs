@@ -190,9 +190,7 @@ impl SessionRecorder {
     }
 
     fn lost(&self) -> TakeError {
-        TakeError::RecorderPanicked {
-            path: PathBuf::from("session recorder"),
-        }
+        TakeError::RecorderStopped
     }
 }
 

@@ -34,7 +34,8 @@ pub enum DeviceFault {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum ArmFault {
     #[error(
-        "communication error ({code}); check the cable and the driver (Touch_Diagnostic), then restart"
+        "communication error ({code}); check the cable and the driver ({}), then restart",
+        diagnostic_tool(code)
     )]
     CommError { code: &'static str },
     #[error(
@@ -69,6 +70,16 @@ pub enum ArmFault {
     Scheduler { code: &'static str },
     #[error("reported a device error ({code}); check the device and restart")]
     Device { code: &'static str },
+}
+
+/// The vendor's own diagnostic program for an error code: the one a user of that arm has
+/// installed (OpenHaptics' codes start `HD_`, Force Dimension's `DHD_`).
+fn diagnostic_tool(code: &str) -> &'static str {
+    if code.starts_with("DHD") {
+        "Force Dimension's HapticDesk"
+    } else {
+        "Touch_Diagnostic"
+    }
 }
 
 impl DeviceFault {
@@ -113,6 +124,13 @@ mod tests {
         assert_eq!(
             comm.describe("PHANToM 2").to_string(),
             "PHANToM 2: communication error (HD_COMM_ERROR); check the cable and the driver (Touch_Diagnostic), then restart"
+        );
+        let dhd = DeviceFault::Arm(ArmFault::CommError {
+            code: "DHD_ERROR_COM",
+        });
+        assert_eq!(
+            dhd.describe("omega.3").to_string(),
+            "omega.3: communication error (DHD_ERROR_COM); check the cable and the driver (Force Dimension's HapticDesk), then restart"
         );
         let stall = DeviceFault::ServoStopped { ms: 4 }.describe("PHANToM 1");
         assert!(
