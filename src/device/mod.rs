@@ -20,6 +20,7 @@ pub mod mouse;
 pub mod pointing;
 pub mod replay;
 pub mod sim;
+pub mod vendor_lib;
 pub mod waypoints;
 pub mod xr;
 

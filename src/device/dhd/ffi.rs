@@ -11,6 +11,7 @@
 #![allow(unsafe_code)] // the device-FFI zone (DESIGN §2): this file calls libdhd
 #![deny(clippy::undocumented_unsafe_blocks)]
 
+use crate::device::vendor_lib::OpenFailure;
 use std::ffi::{CStr, c_char, c_int};
 use std::sync::OnceLock;
 
@@ -96,31 +97,11 @@ fn library_with(first: Option<String>) -> Result<&'static DhdLib, DhdLoadError> 
 }
 
 fn open(first: Option<String>) -> Result<DhdLib, DhdLoadError> {
-    let mut candidates: Vec<String> = first.into_iter().collect();
-    if let Some(p) = std::env::var_os("GRASPXR_DHD_LIBRARY").filter(|p| !p.is_empty()) {
-        candidates.push(p.to_string_lossy().into_owned());
+    match crate::device::vendor_lib::open_first(first, "GRASPXR_DHD_LIBRARY", &LIBRARY_NAMES) {
+        Ok((lib, path)) => resolve(lib, path),
+        Err(OpenFailure::NotFound { tried }) => Err(DhdLoadError::NotFound { tried }),
+        Err(OpenFailure::Unusable { path, why }) => Err(DhdLoadError::Unusable { path, why }),
     }
-    candidates.extend(LIBRARY_NAMES.iter().map(|s| s.to_string()));
-    let mut tried = Vec::new();
-    for name in &candidates {
-        // SAFETY: opening libdhd runs its initialisers (the vendor's, or the named file the
-        // user chose with GRASPXR_DHD_LIBRARY).
-        match unsafe { libloading::Library::new(name) } {
-            Ok(lib) => return resolve(lib, name.clone()),
-            Err(e) => {
-                if std::path::Path::new(name).is_file() {
-                    return Err(DhdLoadError::Unusable {
-                        path: name.clone(),
-                        why: e.to_string(),
-                    });
-                }
-                tried.push(name.clone());
-            }
-        }
-    }
-    Err(DhdLoadError::NotFound {
-        tried: tried.join(", "),
-    })
 }
 
 fn resolve(lib: libloading::Library, path: String) -> Result<DhdLib, DhdLoadError> {

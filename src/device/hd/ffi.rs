@@ -12,6 +12,7 @@
 #![allow(unsafe_code)] // the device-FFI zone (DESIGN §2): this file calls libHD
 #![deny(clippy::undocumented_unsafe_blocks)]
 
+use crate::device::vendor_lib::OpenFailure;
 use std::ffi::{CStr, CString, c_char, c_int, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::OnceLock;
@@ -168,33 +169,11 @@ fn library_with(first: Option<String>) -> Result<&'static HdLib, HdLoadError> {
 }
 
 fn open(first: Option<String>) -> Result<HdLib, HdLoadError> {
-    let mut candidates: Vec<String> = first.into_iter().collect();
-    if let Some(p) = std::env::var_os("GRASPXR_HD_LIBRARY").filter(|p| !p.is_empty()) {
-        candidates.push(p.to_string_lossy().into_owned());
+    match crate::device::vendor_lib::open_first(first, "GRASPXR_HD_LIBRARY", &LIBRARY_NAMES) {
+        Ok((lib, path)) => resolve(lib, path),
+        Err(OpenFailure::NotFound { tried }) => Err(HdLoadError::NotFound { tried }),
+        Err(OpenFailure::Unusable { path, why }) => Err(HdLoadError::Unusable { path, why }),
     }
-    candidates.extend(LIBRARY_NAMES.iter().map(|s| s.to_string()));
-    let mut tried = Vec::new();
-    for name in &candidates {
-        // SAFETY: opening libHD runs its initialisers; the vendor library has no unusual
-        // ones (CHAI3D and the vendor samples dlopen it the same way), and a file at
-        // GRASPXR_HD_LIBRARY is the user's explicit choice of library.
-        match unsafe { libloading::Library::new(name) } {
-            Ok(lib) => return resolve(lib, name.clone()),
-            Err(e) => {
-                // A path that exists but does not load is an error of its own.
-                if std::path::Path::new(name).is_file() {
-                    return Err(HdLoadError::Unusable {
-                        path: name.clone(),
-                        why: e.to_string(),
-                    });
-                }
-                tried.push(name.clone());
-            }
-        }
-    }
-    Err(HdLoadError::NotFound {
-        tried: tried.join(", "),
-    })
 }
 
 fn resolve(lib: libloading::Library, path: String) -> Result<HdLib, HdLoadError> {
