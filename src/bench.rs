@@ -579,6 +579,16 @@ pub fn run_all(seconds: f64, quick: bool, progress: bool) -> Result<Report, Benc
     if progress {
         eprintln!("bench: GPR…");
     }
+    let gpr = run_gpr(quick)?;
+    report.gpr = gpr.gpr;
+    report.gpr_add = gpr.gpr_add;
+    Ok(report)
+}
+
+/// Only the GPR cases (`bench --gpr`): predict at m = 10, 100, 1000, 5000 (`quick`: up to
+/// 1000, fewer queries) and incremental add at m = 1000.
+pub fn run_gpr(quick: bool) -> Result<Report, BenchError> {
+    let mut report = Report::new(Timer::new(0).overhead_us());
     let ms: &[usize] = if quick {
         &[10, 100, 1000]
     } else {

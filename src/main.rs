@@ -390,6 +390,9 @@ struct BenchArgs {
     /// `icosphere-1M`, …; no CASE: all of them).
     #[arg(long, value_name = "CASE", num_args = 0..=1, default_missing_value = "")]
     proxy: Option<String>,
+    /// Run only the GPR cases (predict at m = 10…5000, incremental add at m = 1000).
+    #[arg(long)]
+    gpr: bool,
 }
 
 /// Counts heap operations on the real-time thread (`rt_allocations` of `bench --loop`,
@@ -686,6 +689,7 @@ fn bench(args: BenchArgs) -> Result<()> {
         rate_hz: args.rate,
         render: args.render,
         proxy: args.proxy,
+        gpr: args.gpr,
     })?;
     print!("{text}");
     Ok(())

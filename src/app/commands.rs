@@ -435,6 +435,8 @@ pub struct BenchRequest {
     pub render: bool,
     /// Only the standard proxy cases whose name contains this (`--proxy [CASE]`).
     pub proxy: Option<String>,
+    /// Only the GPR cases (`--gpr`).
+    pub gpr: bool,
 }
 
 /// Runs the requested benchmark and returns what to print (JSON or a human summary).
@@ -522,6 +524,8 @@ pub fn bench(req: &BenchRequest) -> Result<String, CommandError> {
         crate::bench::Report::mesh_only(case)
     } else if let Some(filter) = &req.proxy {
         crate::bench::run_proxy(seconds, filter, req.quick, !req.json)?
+    } else if req.gpr {
+        crate::bench::run_gpr(req.quick)?
     } else {
         crate::bench::run_all(seconds, req.quick, !req.json)?
     };
