@@ -748,11 +748,11 @@ impl Mean<'_> {
         let m = m.min(rows.len() / W);
         let (cx, cy, cz) = (s.splat_f64s(c.x), s.splat_f64s(c.y), s.splat_f64s(c.z));
         let (g, sf2) = (s.splat_f64s(g), s.splat_f64s(sf2));
-        let kernel = |x: S::f64s, y: S::f64s, z: S::f64s| {
-            let (dx, dy, dz) = (s.sub_f64s(x, cx), s.sub_f64s(y, cy), s.sub_f64s(z, cz));
-            let d2 = s.mul_add_e_f64s(dz, dz, s.mul_add_e_f64s(dy, dy, s.mul_f64s(dx, dx)));
-            s.mul_f64s(sf2, exp_simd(s, s.mul_f64s(d2, g)))
-        };
+        // A plain function, not a closure: a closure is not inlined into pulp's
+        // `#[target_feature]` function, and its SIMD operations then become calls.
+        // Every SIMD step below is a plain `#[inline(always)]` function, never a closure: a
+        // closure is not inlined into pulp's `#[target_feature]` function, and its SIMD
+        // operations then become calls (94 µs instead of 4 at m = 1000).
         let (rows, _) = S::as_simd_f64s(&rows[..m * W]);
         let zero = s.splat_f64s(0.0);
         // Two samples per step into two accumulator sets: 2·r independent FMA chains.
@@ -773,7 +773,7 @@ impl Mean<'_> {
                 let (yv, _) = S::as_simd_f64s(yb);
                 let (zv, _) = S::as_simd_f64s(zb);
                 for (((k, &x), &y), &z) in kv.iter_mut().zip(xv).zip(yv).zip(zv) {
-                    *k = kernel(x, y, z);
+                    *k = kernel_values(s, [x, y, z], [cx, cy, cz], g, sf2);
                 }
             }
             for (kk, rr) in kb.chunks_exact(2).zip(rb.chunks_exact(2 * r)) {
@@ -792,7 +792,7 @@ impl Mean<'_> {
             let (yv, yr) = S::as_simd_f64s(&ys[full..m]);
             let (zv, zr) = S::as_simd_f64s(&zs[full..m]);
             for (((k, &x), &y), &z) in kv.iter_mut().zip(xv).zip(yv).zip(zv) {
-                *k = kernel(x, y, z);
+                *k = kernel_values(s, [x, y, z], [cx, cy, cz], g, sf2);
             }
             if !kr.is_empty() {
                 let (x, y, z) = (
@@ -800,7 +800,7 @@ impl Mean<'_> {
                     s.partial_load_f64s(yr),
                     s.partial_load_f64s(zr),
                 );
-                s.partial_store_f64s(kr, kernel(x, y, z));
+                s.partial_store_f64s(kr, kernel_values(s, [x, y, z], [cx, cy, cz], g, sf2));
             }
         }
         for (&k, rr) in k_tail.iter().zip(rows[full * r..].chunks_exact(r)) {
@@ -814,6 +814,20 @@ impl Mean<'_> {
             *o = s.add_f64s(a0[j], a1[j]);
         }
     }
+}
+
+/// k = σ_f² exp(g·|p − c|²) for one vector of samples (eq 16), g = −1/(2l²).
+#[inline(always)]
+fn kernel_values<S: Pow2>(
+    s: S,
+    [x, y, z]: [S::f64s; 3],
+    [cx, cy, cz]: [S::f64s; 3],
+    g: S::f64s,
+    sf2: S::f64s,
+) -> S::f64s {
+    let (dx, dy, dz) = (s.sub_f64s(x, cx), s.sub_f64s(y, cy), s.sub_f64s(z, cz));
+    let d2 = s.mul_add_e_f64s(dz, dz, s.mul_add_e_f64s(dy, dy, s.mul_f64s(dx, dx)));
+    s.mul_f64s(sf2, exp_simd(s, s.mul_f64s(d2, g)))
 }
 
 /// [`fast_exp_with`] for a vector of x ≤ 0, in FMAs where `S` has them: the same reduction
@@ -843,26 +857,38 @@ fn exp_simd<S: Pow2>(s: S, x: S::f64s) -> S::f64s {
         1.0 / 479_001_600.0,
         1.0 / 6_227_020_800.0,
     ];
-    let c = |v: f64| s.splat_f64s(v);
-    let xc = s.max_f64s(x, c(-700.0));
-    let t = s.mul_add_e_f64s(xc, c(LOG2E), c(SHIFT));
-    let nf = s.sub_f64s(t, c(SHIFT));
-    let r = s.mul_add_e_f64s(nf, c(-LN2_LO), s.mul_add_e_f64s(nf, c(-LN2_HI), xc));
+    let xc = s.max_f64s(x, s.splat_f64s(-700.0));
+    let t = s.mul_add_e_f64s(xc, s.splat_f64s(LOG2E), s.splat_f64s(SHIFT));
+    let nf = s.sub_f64s(t, s.splat_f64s(SHIFT));
+    let r = s.mul_add_e_f64s(
+        nf,
+        s.splat_f64s(-LN2_LO),
+        s.mul_add_e_f64s(nf, s.splat_f64s(-LN2_HI), xc),
+    );
     let r2 = s.mul_f64s(r, r);
     let r4 = s.mul_f64s(r2, r2);
     let r8 = s.mul_f64s(r4, r4);
-    let q = |k: usize| s.mul_add_e_f64s(c(C[k + 1]), r, c(C[k]));
-    let s0 = s.mul_add_e_f64s(q(2), r2, q(0));
-    let s1 = s.mul_add_e_f64s(q(6), r2, q(4));
-    let s2 = s.mul_add_e_f64s(q(10), r2, q(8));
-    let s3 = q(12);
+    // A macro, not a closure (see `fused_rows`): C[k] + C[k+1]·r.
+    macro_rules! q {
+        ($k:expr) => {
+            s.mul_add_e_f64s(s.splat_f64s(C[$k + 1]), r, s.splat_f64s(C[$k]))
+        };
+    }
+    let s0 = s.mul_add_e_f64s(q!(2), r2, q!(0));
+    let s1 = s.mul_add_e_f64s(q!(6), r2, q!(4));
+    let s2 = s.mul_add_e_f64s(q!(10), r2, q!(8));
+    let s3 = q!(12);
     let t0 = s.mul_add_e_f64s(s1, r4, s0);
     let t1 = s.mul_add_e_f64s(s3, r4, s2);
     let p = s.mul_add_e_f64s(t1, r8, t0);
     // Bits above the 11 of n + 1023 leave through the top of the shift.
     let scale = s.shl52_f64s(s.transmute_u64s_f64s(t));
     let y = s.mul_f64s(p, scale);
-    s.select_f64s(s.less_than_f64s(x, c(-700.0)), c(0.0), y)
+    s.select_f64s(
+        s.less_than_f64s(x, s.splat_f64s(-700.0)),
+        s.splat_f64s(0.0),
+        y,
+    )
 }
 
 /// vᵀv with v = L⁻¹k_* (the variance's O(m²) part), on the dispatched path.
