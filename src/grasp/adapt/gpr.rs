@@ -13,17 +13,11 @@
 //!   substitution reads rows contiguously and adding a sample appends one row without
 //!   moving anything.
 //!
-//! The mean (eq 16 + 18) is one fused pass over blocks of 16 samples: the block's kernel
-//! values k_s = σ_f² exp(−|c − c_s|²/2l²) (kept in `kstar`, which the variance reuses), then
-//! the block's α rows into the accumulators while those k values are still in L1, so the
-//! kernel arithmetic of one block overlaps the α loads (an L2 stream: 128 KB at m = 1000,
-//! n = 5) of the next. It is written with explicit SIMD operations (pulp's `Simd` trait),
-//! not left to the auto-vectoriser, and compiled twice, chosen at run time by CPU feature
-//! detection (pulp): x86-64-v3 (AVX2 + FMA, four f64 lanes) where the CPU has it, one lane
-//! of the portable baseline otherwise, so a release binary stays generic x86-64.
-//! [`simd_path`] says which one runs. Both are exact f64: `exp` is a degree-13 polynomial
-//! after range reduction (relative error ≤ 2e-16 on [−700, 0], see [`exp_simd`]), and the
-//! two paths differ only in FMA rounding (≤ 1 ulp per operation), far inside the 1e-9
+//! The predict path (kernel row with a polynomial `exp`, the axpy, the triangular solve of
+//! the variance) is compiled twice and chosen at run time by CPU feature detection (pulp):
+//! x86-64-v3 (AVX2 + FMA) where the CPU has it, the portable baseline otherwise, so a
+//! release binary stays generic x86-64. [`simd_path`] says which one runs. Both are exact
+//! f64: they differ only in FMA rounding (≤ 1 ulp per operation), far inside the 1e-9
 //! relative agreement with the dense eq-18 solve that tests/gpr_matches_dense_solve.rs
 //! asserts. f32 would not hold that bound (α of a nearly interpolating K is large with
 //! cancelling signs), and truncating the squared-exponential's tail saves nothing at hand
@@ -613,18 +607,12 @@ fn v3() -> Option<pulp::x86::V3> {
     *V3.get_or_init(pulp::x86::V3::try_new)
 }
 
-/// A predict-path kernel compiled for the CPU's best path. `run::<FMA>` is the portable
-/// form (`FMA`: whether fused multiply-add is available; without hardware FMA `mul_add` is a
-/// libm call, so it is used only then); `run_v3` is the x86-64-v3 form, by default the
-/// portable one with FMA, compiled inside pulp's AVX2 + FMA `#[target_feature]` function.
-trait Kernel: Sized {
+/// A predict-path kernel, written once as plain loops that LLVM vectorises; `FMA` says
+/// whether fused multiply-add is available (it is used only then: without hardware FMA,
+/// `mul_add` is a libm call).
+trait Kernel {
     type Out;
     fn run<const FMA: bool>(self) -> Self::Out;
-    #[cfg(target_arch = "x86_64")]
-    #[inline(always)]
-    fn run_v3(self, _: pulp::x86::V3) -> Self::Out {
-        self.run::<true>()
-    }
 }
 
 /// Runs `k` compiled for x86-64-v3 when the CPU has it (pulp's `vectorize` enters a
@@ -632,19 +620,17 @@ trait Kernel: Sized {
 /// else for the baseline target.
 #[inline(always)]
 fn dispatch<K: Kernel>(k: K) -> K::Out {
+    struct WithFma<K>(K);
+    impl<K: Kernel> pulp::WithSimd for WithFma<K> {
+        type Output = K::Out;
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _: S) -> K::Out {
+            self.0.run::<true>()
+        }
+    }
     #[cfg(target_arch = "x86_64")]
     if let Some(simd) = v3() {
-        struct OnV3<K>(K, pulp::x86::V3);
-        impl<K: Kernel> pulp::WithSimd for OnV3<K> {
-            type Output = K::Out;
-            #[inline(always)]
-            fn with_simd<S: pulp::Simd>(self, _: S) -> K::Out {
-                // The token we were entered with (S is V3 here): its operations are
-                // compiled with AVX2 + FMA because we are inlined into its function.
-                self.0.run_v3(self.1)
-            }
-        }
-        return pulp::Simd::vectorize(simd, OnV3(k, simd));
+        return pulp::Simd::vectorize(simd, WithFma(k));
     }
     k.run::<false>()
 }
@@ -652,28 +638,6 @@ fn dispatch<K: Kernel>(k: K) -> K::Out {
 #[inline(always)]
 fn fma<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
     if FMA { a.mul_add(b, c) } else { a * b + c }
-}
-
-/// pulp's `Simd` plus the one step of [`exp_simd`] it has no portable operation for: a
-/// 64-bit lane shift, which puts n + 1023 into the exponent field to make 2^n.
-trait Pow2: pulp::Simd {
-    /// Per lane: the f64 whose bits are `b << 52`.
-    fn shl52_f64s(self, b: Self::u64s) -> Self::f64s;
-}
-
-impl Pow2 for pulp::Scalar {
-    #[inline(always)]
-    fn shl52_f64s(self, b: u64) -> f64 {
-        f64::from_bits(b << 52)
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl Pow2 for pulp::x86::V3 {
-    #[inline(always)]
-    fn shl52_f64s(self, b: pulp::u64x4) -> pulp::f64x4 {
-        pulp::Simd::transmute_f64s_u64s(self, self.shl_const_u64x4::<52>(b))
-    }
 }
 
 /// Eq 16 and 18 for one query: k[s] = σ_f² exp(−|c − c_s|²/2l²), then acc = Σ_s k[s]·α_s
@@ -693,202 +657,52 @@ struct Mean<'a> {
 
 impl Kernel for Mean<'_> {
     type Out = ();
-    /// The portable path: the same fused kernel, one lane wide.
     #[inline(always)]
     fn run<const FMA: bool>(self) {
-        self.fused(pulp::Scalar)
-    }
-    #[cfg(target_arch = "x86_64")]
-    #[inline(always)]
-    fn run_v3(self, simd: pulp::x86::V3) {
-        self.fused(simd)
-    }
-}
-
-/// Samples per block of the fused mean pass: the block's kernel values (128 bytes) stay in
-/// L1 between being computed and being read back for the α FMAs, and the next block's
-/// kernel arithmetic overlaps this block's α loads from L2.
-const BLOCK: usize = 16;
-
-impl Mean<'_> {
-    /// The fused pass, written with explicit SIMD operations on `S` (so the vector code does
-    /// not depend on what LLVM's auto-vectoriser makes of it): per block of [`BLOCK`]
-    /// samples, the block's k values into `k`, then its rows of α into the accumulators.
-    #[inline(always)]
-    fn fused<S: Pow2>(self, s: S) {
+        let (c, sf2, g) = (self.c, self.sf2, self.g);
+        for (((k, &x), &y), &z) in self.k.iter_mut().zip(self.xs).zip(self.ys).zip(self.zs) {
+            let (dx, dy, dz) = (x - c.x, y - c.y, z - c.z);
+            let d2 = fma::<FMA>(dz, dz, fma::<FMA>(dy, dy, dx * dx));
+            *k = sf2 * fast_exp_with::<FMA>(d2 * g);
+        }
+        let (k, rows, acc) = (&*self.k, self.rows, self.acc);
         match self.stride {
-            4 => self.fused_rows::<S, 4>(s),
-            8 => self.fused_rows::<S, 8>(s),
-            12 => self.fused_rows::<S, 12>(s),
-            16 => self.fused_rows::<S, 16>(s),
-            _ => self.fused_rows::<S, MAX_STRIDE>(s),
-        }
-    }
-
-    /// [`Mean::fused`] for rows of `W` f64 (W = `stride`, a constant here, so every loop over
-    /// a row's vectors unrolls and the accumulators live in registers).
-    #[inline(always)]
-    fn fused_rows<S: Pow2, const W: usize>(self, s: S) {
-        const { assert!(BLOCK.is_multiple_of(8) && W.is_multiple_of(4) && W <= MAX_STRIDE) };
-        let Mean {
-            c,
-            sf2,
-            g,
-            xs,
-            ys,
-            zs,
-            rows,
-            stride: _,
-            k,
-            acc,
-        } = self;
-        // Vectors per α row; a constant after monomorphisation.
-        let r = W / S::F64_LANES;
-        let m = k.len().min(xs.len()).min(ys.len()).min(zs.len());
-        let m = m.min(rows.len() / W);
-        let (cx, cy, cz) = (s.splat_f64s(c.x), s.splat_f64s(c.y), s.splat_f64s(c.z));
-        let (g, sf2) = (s.splat_f64s(g), s.splat_f64s(sf2));
-        // A plain function, not a closure: a closure is not inlined into pulp's
-        // `#[target_feature]` function, and its SIMD operations then become calls.
-        // Every SIMD step below is a plain `#[inline(always)]` function, never a closure: a
-        // closure is not inlined into pulp's `#[target_feature]` function, and its SIMD
-        // operations then become calls (94 µs instead of 4 at m = 1000).
-        let (rows, _) = S::as_simd_f64s(&rows[..m * W]);
-        let zero = s.splat_f64s(0.0);
-        // Two samples per step into two accumulator sets: 2·r independent FMA chains.
-        let mut a0 = [zero; MAX_STRIDE];
-        let mut a1 = [zero; MAX_STRIDE];
-        let full = m - m % BLOCK;
-        let (k_full, k_tail) = k[..m].split_at_mut(full);
-        let blocks = k_full
-            .chunks_exact_mut(BLOCK)
-            .zip(xs[..full].chunks_exact(BLOCK))
-            .zip(ys[..full].chunks_exact(BLOCK))
-            .zip(zs[..full].chunks_exact(BLOCK))
-            .zip(rows.chunks_exact(BLOCK * r));
-        for ((((kb, xb), yb), zb), rb) in blocks {
-            {
-                let (kv, _) = S::as_mut_simd_f64s(kb);
-                let (xv, _) = S::as_simd_f64s(xb);
-                let (yv, _) = S::as_simd_f64s(yb);
-                let (zv, _) = S::as_simd_f64s(zb);
-                for (((k, &x), &y), &z) in kv.iter_mut().zip(xv).zip(yv).zip(zv) {
-                    *k = kernel_values(s, [x, y, z], [cx, cy, cz], g, sf2);
-                }
-            }
-            for (kk, rr) in kb.chunks_exact(2).zip(rb.chunks_exact(2 * r)) {
-                let (k0, k1) = (s.splat_f64s(kk[0]), s.splat_f64s(kk[1]));
-                let (r0, r1) = rr.split_at(r);
-                for j in 0..r {
-                    a0[j] = s.mul_add_e_f64s(k0, r0[j], a0[j]);
-                    a1[j] = s.mul_add_e_f64s(k1, r1[j], a1[j]);
-                }
-            }
-        }
-        // The last m mod BLOCK samples: whole vectors, then one partial vector.
-        {
-            let (kv, kr) = S::as_mut_simd_f64s(k_tail);
-            let (xv, xr) = S::as_simd_f64s(&xs[full..m]);
-            let (yv, yr) = S::as_simd_f64s(&ys[full..m]);
-            let (zv, zr) = S::as_simd_f64s(&zs[full..m]);
-            for (((k, &x), &y), &z) in kv.iter_mut().zip(xv).zip(yv).zip(zv) {
-                *k = kernel_values(s, [x, y, z], [cx, cy, cz], g, sf2);
-            }
-            if !kr.is_empty() {
-                let (x, y, z) = (
-                    s.partial_load_f64s(xr),
-                    s.partial_load_f64s(yr),
-                    s.partial_load_f64s(zr),
-                );
-                s.partial_store_f64s(kr, kernel_values(s, [x, y, z], [cx, cy, cz], g, sf2));
-            }
-        }
-        for (&k, rr) in k_tail.iter().zip(rows[full * r..].chunks_exact(r)) {
-            let k0 = s.splat_f64s(k);
-            for j in 0..r {
-                a0[j] = s.mul_add_e_f64s(k0, rr[j], a0[j]);
-            }
-        }
-        let (out, _) = S::as_mut_simd_f64s(&mut acc[..W]);
-        for (j, o) in out.iter_mut().enumerate().take(r) {
-            *o = s.add_f64s(a0[j], a1[j]);
+            4 => axpy_rows::<4, FMA>(k, rows, acc),
+            8 => axpy_rows::<8, FMA>(k, rows, acc),
+            12 => axpy_rows::<12, FMA>(k, rows, acc),
+            16 => axpy_rows::<16, FMA>(k, rows, acc),
+            _ => axpy_rows::<MAX_STRIDE, FMA>(k, rows, acc),
         }
     }
 }
 
-/// k = σ_f² exp(g·|p − c|²) for one vector of samples (eq 16), g = −1/(2l²).
+/// acc[..W] = Σ_s k[s]·rows[s·W..(s+1)·W]. Two samples per step into two accumulator sets,
+/// so 2·W/4 independent FMA chains hide the FMA latency; W is a constant, so each row is a
+/// few whole-register FMAs with no bounds checks.
 #[inline(always)]
-fn kernel_values<S: Pow2>(
-    s: S,
-    [x, y, z]: [S::f64s; 3],
-    [cx, cy, cz]: [S::f64s; 3],
-    g: S::f64s,
-    sf2: S::f64s,
-) -> S::f64s {
-    let (dx, dy, dz) = (s.sub_f64s(x, cx), s.sub_f64s(y, cy), s.sub_f64s(z, cz));
-    let d2 = s.mul_add_e_f64s(dz, dz, s.mul_add_e_f64s(dy, dy, s.mul_f64s(dx, dx)));
-    s.mul_f64s(sf2, exp_simd(s, s.mul_f64s(d2, g)))
-}
-
-/// [`fast_exp_with`] for a vector of x ≤ 0, in FMAs where `S` has them: the same reduction
-/// and degree-13 Estrin polynomial (relative error ≤ 2e-16 against the exact e^x on
-/// x ∈ [−700, 0], plus ≤ 1 ulp of the final scaling), 0 below −700. The rounding constant
-/// carries the exponent bias, so n + 1023 is the low bits of t and 2^n one lane shift.
-#[inline(always)]
-fn exp_simd<S: Pow2>(s: S, x: S::f64s) -> S::f64s {
-    const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    // 1.5·2^52 + 1023: adding it rounds to an integer, n + 1023 in the low mantissa bits.
-    const SHIFT: f64 = 6_755_399_441_056_767.0;
-    const C: [f64; 14] = [
-        1.0,
-        1.0,
-        0.5,
-        1.0 / 6.0,
-        1.0 / 24.0,
-        1.0 / 120.0,
-        1.0 / 720.0,
-        1.0 / 5_040.0,
-        1.0 / 40_320.0,
-        1.0 / 362_880.0,
-        1.0 / 3_628_800.0,
-        1.0 / 39_916_800.0,
-        1.0 / 479_001_600.0,
-        1.0 / 6_227_020_800.0,
-    ];
-    let xc = s.max_f64s(x, s.splat_f64s(-700.0));
-    let t = s.mul_add_e_f64s(xc, s.splat_f64s(LOG2E), s.splat_f64s(SHIFT));
-    let nf = s.sub_f64s(t, s.splat_f64s(SHIFT));
-    let r = s.mul_add_e_f64s(
-        nf,
-        s.splat_f64s(-LN2_LO),
-        s.mul_add_e_f64s(nf, s.splat_f64s(-LN2_HI), xc),
-    );
-    let r2 = s.mul_f64s(r, r);
-    let r4 = s.mul_f64s(r2, r2);
-    let r8 = s.mul_f64s(r4, r4);
-    // A macro, not a closure (see `fused_rows`): C[k] + C[k+1]·r.
-    macro_rules! q {
-        ($k:expr) => {
-            s.mul_add_e_f64s(s.splat_f64s(C[$k + 1]), r, s.splat_f64s(C[$k]))
-        };
+fn axpy_rows<const W: usize, const FMA: bool>(k: &[f64], rows: &[f64], acc: &mut [f64]) {
+    let mut a0 = [0.0; W];
+    let mut a1 = [0.0; W];
+    let pairs = rows.chunks_exact(2 * W);
+    let last = pairs.remainder();
+    let kp = k.chunks_exact(2);
+    let k_last = kp.remainder();
+    for (r, kk) in pairs.zip(kp) {
+        let (r0, r1) = r.split_at(W);
+        let (k0, k1) = (kk[0], kk[1]);
+        for j in 0..W {
+            a0[j] = fma::<FMA>(k0, r0[j], a0[j]);
+            a1[j] = fma::<FMA>(k1, r1[j], a1[j]);
+        }
     }
-    let s0 = s.mul_add_e_f64s(q!(2), r2, q!(0));
-    let s1 = s.mul_add_e_f64s(q!(6), r2, q!(4));
-    let s2 = s.mul_add_e_f64s(q!(10), r2, q!(8));
-    let s3 = q!(12);
-    let t0 = s.mul_add_e_f64s(s1, r4, s0);
-    let t1 = s.mul_add_e_f64s(s3, r4, s2);
-    let p = s.mul_add_e_f64s(t1, r8, t0);
-    // Bits above the 11 of n + 1023 leave through the top of the shift.
-    let scale = s.shl52_f64s(s.transmute_u64s_f64s(t));
-    let y = s.mul_f64s(p, scale);
-    s.select_f64s(
-        s.less_than_f64s(x, s.splat_f64s(-700.0)),
-        s.splat_f64s(0.0),
-        y,
-    )
+    if let (Some(&k0), true) = (k_last.first(), last.len() == W) {
+        for j in 0..W {
+            a0[j] = fma::<FMA>(k0, last[j], a0[j]);
+        }
+    }
+    for ((o, x), y) in acc.iter_mut().zip(a0).zip(a1) {
+        *o = x + y;
+    }
 }
 
 /// vᵀv with v = L⁻¹k_* (the variance's O(m²) part), on the dispatched path.
@@ -1051,50 +865,6 @@ mod tests {
         assert!(worst < 1e-15, "worst relative error {worst:e}");
         assert_eq!(fast_exp_with::<true>(0.0), 1.0);
         assert_eq!(fast_exp_with::<true>(-800.0), 0.0);
-    }
-
-    /// The vector exp on both paths: every lane against libm over [−710, 0], the worst
-    /// relative error printed and bounded by 4 ulp; 0 below −700 as the scalar one.
-    #[test]
-    fn exp_simd_matches_std_on_both_paths() {
-        fn worst<S: Pow2>(s: S) -> f64 {
-            let mut worst: f64 = 0.0;
-            let mut lane = [0.0; 8];
-            let mut x = 0.0f64;
-            while x > -700.0 {
-                let xs: Vec<f64> = (0..S::F64_LANES).map(|i| x - 1e-3 * i as f64).collect();
-                let y = exp_simd(s, s.partial_load_f64s(&xs));
-                s.partial_store_f64s(&mut lane[..S::F64_LANES], y);
-                for (&x, &got) in xs.iter().zip(&lane) {
-                    let want = x.exp();
-                    worst = worst.max(((got - want) / want).abs());
-                }
-                x -= 0.00731;
-            }
-            for x in [-700.5, -800.0, f64::NEG_INFINITY] {
-                s.partial_store_f64s(&mut lane[..1], exp_simd(s, s.splat_f64s(x)));
-                assert_eq!(lane[0], 0.0, "e^{x}");
-            }
-            worst
-        }
-        let scalar = worst(pulp::Scalar);
-        eprintln!("exp_simd worst relative error: baseline {scalar:e}");
-        assert!(scalar <= 4.0 * f64::EPSILON, "baseline {scalar:e}");
-        #[cfg(target_arch = "x86_64")]
-        if let Some(v3) = v3() {
-            // Inside pulp's AVX2 + FMA function, as `dispatch` runs it.
-            struct Run(pulp::x86::V3);
-            impl pulp::WithSimd for Run {
-                type Output = f64;
-                #[inline(always)]
-                fn with_simd<S: pulp::Simd>(self, _: S) -> f64 {
-                    worst(self.0)
-                }
-            }
-            let w = pulp::Simd::vectorize(v3, Run(v3));
-            eprintln!("exp_simd worst relative error: x86-64-v3 {w:e}");
-            assert!(w <= 4.0 * f64::EPSILON, "x86-64-v3 {w:e}");
-        }
     }
 
     /// A model of `n` fingers and `m` samples with scattered contexts and shapes.
