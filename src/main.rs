@@ -301,7 +301,7 @@ struct DemoArgs {
     /// Scene file (TOML); default: assets/scenes/lift-block.toml.
     #[arg(long, value_name = "PATH")]
     scene: Option<PathBuf>,
-    /// Hand morphology: human, tripod, claw, pinch (default: the scene's first).
+    /// Hand morphology: human, tripod, claw, pinch, finger (default: the scene's first).
     #[arg(long, value_name = "NAME")]
     hand: Option<String>,
     /// Adaptive shaping (§5, §8): learn from a few unrecorded grasps (gated, force-balanced

@@ -176,20 +176,28 @@ fn imported_skin_animates_the_take(take: &Take, out: &Path) {
 
 #[test]
 fn scratch_keeps_a_light_contact() {
-    let (report, out) = run("scratch.toml", Morphology::Pinch, "scratch");
-    let c = report
-        .summary
-        .surface_contact
-        .as_ref()
-        .expect("surface contact");
-    assert!(c.contact_s >= 1.0, "touched only {:.2} s", c.contact_s);
-    assert!(
-        c.mean_normal_force_n > 0.0 && c.mean_normal_force_n <= 0.5,
-        "mean {}",
-        c.mean_normal_force_n
-    );
-    assert!(c.max_normal_force_n <= 1.0, "max {}", c.max_normal_force_n);
-    let _ = std::fs::remove_dir_all(&out);
+    // Task 2's one-finger hand (the scene's default) and a pinch.
+    for hand in [Morphology::Finger, Morphology::Pinch] {
+        let (report, out) = run("scratch.toml", hand, &format!("scratch-{hand}"));
+        assert_eq!(report.summary.fingers, hand.fingers());
+        let c = report
+            .summary
+            .surface_contact
+            .as_ref()
+            .expect("surface contact");
+        assert!(c.contact_s >= 1.0, "{hand}: touched only {:.2} s", c.contact_s);
+        assert!(
+            c.mean_normal_force_n > 0.0 && c.mean_normal_force_n <= 0.5,
+            "{hand}: mean {}",
+            c.mean_normal_force_n
+        );
+        assert!(
+            c.max_normal_force_n <= 1.0,
+            "{hand}: max {}",
+            c.max_normal_force_n
+        );
+        let _ = std::fs::remove_dir_all(&out);
+    }
 }
 
 #[test]

@@ -47,7 +47,7 @@ fn procedural_rigs_are_valid_and_rest_near_reference_tips() {
         check_structure(&rig);
         let expected_joints = match m {
             Morphology::Human => 25, // WebXR layout
-            Morphology::Tripod | Morphology::Pinch => 1 + m.fingers() * 4,
+            Morphology::Tripod | Morphology::Pinch | Morphology::Finger => 1 + m.fingers() * 4,
             Morphology::Claw => 1 + m.fingers() * 3,
         };
         assert_eq!(rig.joints.len(), expected_joints, "{m}");
@@ -203,7 +203,12 @@ fn shipped_hands_are_the_embedded_webxr_hand_and_the_procedural_robots() {
     );
     // 2314 triangles, as the asset's licence table says.
     assert_eq!(shipped.mesh.indices.len() / 3, 2314);
-    for m in [Morphology::Tripod, Morphology::Claw, Morphology::Pinch] {
+    for m in [
+        Morphology::Tripod,
+        Morphology::Claw,
+        Morphology::Pinch,
+        Morphology::Finger,
+    ] {
         let rig = HandRig::shipped(m);
         check_structure(&rig);
         assert_eq!(rig.joints.len(), HandRig::procedural(m).joints.len());

@@ -55,7 +55,12 @@ fn every_shipped_hand_covers_its_fingertips_projections() {
     const TOLERANCE_PX: i32 = 1;
     let mut checked = 0;
     for m in Morphology::ALL {
-        let (world, records) = lift_records_with(m, 6000, 25);
+        // A single finger cannot lift: it scratches, the task it is for.
+        let (world, records) = if m == Morphology::Finger {
+            scene_records_with("scratch.toml", m, 6000, 25)
+        } else {
+            lift_records_with(m, 6000, 25)
+        };
         let (held, free) = contact_and_free(&records);
         let mut fx = Fixture::with_rig(ctx.clone(), &world, HandRig::shipped(m));
         for (what, r) in [("held", &held), ("free", &free)] {

@@ -439,8 +439,12 @@ fn scratch_force_mean_sd_and_time_to_steady() {
         } else {
             0.3
         };
-        let share = if f > 0.0 {
-            [1.0, 0.0, 0.0, 0.0, 0.0]
+        // The index (finger 1 of a five-finger hand) scratches; a thumb resting on the
+        // surface from 1.0 s is not the measured fingertip and must not count.
+        let share = if f > 0.0 && t >= 1.0 {
+            [0.7, 1.0, 0.0, 0.0, 0.0]
+        } else if f > 0.0 {
+            [0.0, 1.0, 0.0, 0.0, 0.0]
         } else {
             [0.0; 5]
         };
@@ -464,6 +468,14 @@ fn scratch_force_mean_sd_and_time_to_steady() {
         .collect();
     let mean = f.iter().sum::<f64>() / f.len() as f64;
     assert!((m.scratch_force_mean_n.unwrap() - mean).abs() < 1e-12);
+    // One fingertip's force: the steady part is 0.3 N, not the 0.51 N of index + thumb.
+    let steady: Vec<f64> = recs
+        .iter()
+        .filter(|r| (1.0..=1.7).contains(&r.time_s))
+        .map(|r| metrics::scratch_force(r, 1))
+        .collect();
+    assert!(steady.iter().all(|&x| (x - 0.3).abs() < 1e-12), "{steady:?}");
+    assert!((metrics::grip_force(&recs[1200], 1) - 0.51).abs() < 1e-12);
     assert!(m.scratch_force_sd_n.unwrap() > 0.1);
     assert!((m.scratch_contact_s.unwrap() - 1.5).abs() < 2e-3);
     // Within 25 % of 0.3 N (0.375 N) once 1 − 0.7 (t − 0.2)/0.3 ≤ 0.375: t − 0.2 = 0.268 s.

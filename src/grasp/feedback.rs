@@ -29,6 +29,14 @@
 //!   exactly, `ê` is taken as the held `e1` (the one-sided derivative along the held axis).
 //! * [`Degeneracy::NonFinite`]: the whole grasper is frozen, so `J = 0` and no device force is
 //!   rendered, which is also the safe response to a faulting device.
+//!
+//! # One finger (`n = 1`)
+//! A one-finger hand's tip is `h = s·b + R(d)·ℓ` ([`super::grasper::GrasperTracker::update_single`],
+//! `grasp::shape` "One finger"): `ℓ` is eq 5 at `r = 0` (constant), `R` depends on the pointing
+//! `d` only, never on the positions. So `∂h/∂a = 0`, `∂h/∂b = s·I` and `ω = 0`: eq 12 gives
+//! `f_a = 0` exactly and `f_b = s·f` (virtual work at workspace scale `s`, as the pinch's net
+//! force; `f_b = f` at `s = 1`). A fingertip torque has no lever on a point device and is not
+//! rendered.
 
 use glam::{DMat3, DVec3};
 
@@ -87,6 +95,17 @@ pub fn jacobian(
         || !input.index.is_finite()
     {
         return j;
+    }
+    if n == 1 {
+        // One finger (module docs): only the index columns move the tip, by s.
+        for (k, col) in j.linear[0][3..].iter_mut().enumerate() {
+            *col = update.scale * DVec3::AXES[k];
+        }
+        return if j.is_finite() {
+            j
+        } else {
+            GraspJacobian::zero(n)
+        };
     }
     let g = &update.grasper;
     let rot = DMat3::from_quat(g.pose.rotation);
@@ -198,6 +217,57 @@ mod tests {
             let want = (e1.cross(delta) - cot * e1 * e2.dot(delta)) / r;
             assert!((jac.angular[k] - want).length() < 1e-12 * want.length().max(1.0));
             assert_eq!(jac.angular[3 + k], -jac.angular[k]);
+        }
+    }
+
+    /// One finger: its contact force goes to the index device alone, `f_b = s·f` (`= f` at
+    /// unit workspace scale) and the thumb's force is exactly zero, torque or not.
+    #[test]
+    fn one_finger_force_goes_to_the_index_only() {
+        use crate::types::Morphology;
+        let shape = Morphology::Finger.default_shape();
+        let f = Wrench {
+            force: DVec3::new(0.13, 0.71, -0.29),
+            torque: DVec3::new(0.01, -0.02, 0.03),
+        };
+        for (scale, dir) in [(1.0, None), (2.5, Some(DVec3::new(0.2, -0.3, -1.0)))] {
+            let mut t = GrasperTracker::new(GrasperParams {
+                scale,
+                ..Default::default()
+            });
+            let input = FingertipInput {
+                thumb: DVec3::new(0.04, -0.03, 0.01),
+                index: DVec3::new(-0.01, 0.02, -0.015),
+                index_dir: dir,
+            };
+            let up = t.update_single(&input);
+            let jac = jacobian(&input, &up, &shape);
+            let [fa, fb] = device_forces(&jac, &[f]);
+            assert_eq!(fa, DVec3::ZERO, "thumb");
+            assert!((fb - scale * f.force).length() < 1e-9, "index {fb:?}");
+            if scale == 1.0 {
+                assert!((fb - f.force).length() < 1e-9);
+            }
+            // J is the derivative of the tip the pipeline places: a finite difference of
+            // s·b + R ℓ agrees, and moving the thumb does not move the tip.
+            let tip = |input: &FingertipInput| {
+                let mut t = GrasperTracker::new(GrasperParams {
+                    scale,
+                    ..Default::default()
+                });
+                let g = t.update_single(input).grasper;
+                g.pose.mul_pose(&local_tip(g.aperture, &shape.fingers()[0])).translation
+            };
+            let h = 1e-6;
+            for k in 0..3 {
+                let mut moved = input;
+                moved.thumb[k] += h;
+                assert_eq!(tip(&moved), tip(&input));
+                let mut moved = input;
+                moved.index[k] += h;
+                let d = (tip(&moved) - tip(&input)) / h;
+                assert!((d - jac.linear[0][3 + k]).length() < 1e-6, "{d:?}");
+            }
         }
     }
 

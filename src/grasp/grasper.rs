@@ -89,6 +89,11 @@ impl GrasperParams {
     }
 }
 
+/// The grasp axis `e1` of a one-finger hand (world −Y): with no second fingertip there is no
+/// `(a − b)/r`, and the finger's pad (which faces `+e1` at `φ = π`, eq 5) should face the way
+/// a person presses a surface they scratch: down.
+pub const SINGLE_FINGER_AXIS: DVec3 = DVec3::NEG_Y;
+
 /// Aperture below which `(a − b)/r` is never formed, whatever `min_aperture` says.
 const MIN_APERTURE_FLOOR: f64 = 1e-12;
 /// `|e1 × d|` below which `e2` is never formed, whatever `min_axis_angle` says.
@@ -195,6 +200,49 @@ impl GrasperTracker {
         self.result(None)
     }
 
+    /// The grasper of a one-finger hand (`grasp::shape`, "One finger"): eq 4 with the grasp
+    /// axis fixed to [`SINGLE_FINGER_AXIS`] (world down) instead of `(a − b)/r`, the origin on
+    /// the scaled index `s·b` instead of the scaled midpoint, and no aperture (`r = 0`), so
+    /// nothing of it depends on the thumb. The pointing direction still gives `e2`, `e3`
+    /// (gimbal or hint); pointing straight down holds the rotation like
+    /// [`Degeneracy::PointingAlongAxis`]. Allocation-free, never panics or returns non-finite
+    /// values.
+    pub fn update_single(&mut self, input: &FingertipInput) -> GrasperUpdate {
+        let p = &self.params;
+        let b = input.index;
+        let position = p.scale * b;
+        if !(b.is_finite() && position.is_finite() && input.index_dir.is_none_or(|d| d.is_finite()))
+        {
+            return self.result(Some(Degeneracy::NonFinite));
+        }
+        self.last.pose.translation = position;
+        self.last.aperture = 0.0;
+        let pointing = match input.index_dir {
+            Some(d) => d.normalize_or_zero(),
+            None => p.index_hint,
+        };
+        let min_sin = p.min_axis_angle.sin().max(MIN_SIN_FLOOR);
+        let Some(rotation) = frame_rotation(SINGLE_FINGER_AXIS, pointing, min_sin) else {
+            if !self.has_valid_rotation {
+                // Before any usable direction: down-facing from the (always usable) hint
+                // or, were the hint vertical too, forward.
+                self.last.pose.rotation = frame_rotation(SINGLE_FINGER_AXIS, p.index_hint, min_sin)
+                    .or_else(|| frame_rotation(SINGLE_FINGER_AXIS, DVec3::NEG_Z, min_sin))
+                    .unwrap_or(DQuat::IDENTITY);
+            }
+            return self.result(Some(Degeneracy::PointingAlongAxis));
+        };
+        let rotation = if rotation.dot(self.last.pose.rotation) < 0.0 {
+            -rotation
+        } else {
+            rotation
+        };
+        self.last.pose.rotation = rotation;
+        self.last.pointing = pointing;
+        self.has_valid_rotation = true;
+        self.result(None)
+    }
+
     fn result(&self, held: Option<Degeneracy>) -> GrasperUpdate {
         GrasperUpdate {
             grasper: self.last,
@@ -244,6 +292,44 @@ mod tests {
         assert_eq!(p.index_hint, DVec3::NEG_Z);
         assert_eq!(p.min_aperture, 1e-3);
         assert_eq!(p.min_axis_angle, 0.0);
+    }
+
+    /// One finger: the origin is the scaled index whatever the thumb does, the pad axis is
+    /// down, the aperture zero; a vertical pointing holds the rotation.
+    #[test]
+    fn single_finger_follows_the_index_alone() {
+        let mut t = GrasperTracker::new(GrasperParams::default());
+        let b = DVec3::new(0.01, 0.02, -0.03);
+        for thumb in [DVec3::ZERO, DVec3::new(0.2, -0.1, 0.05), DVec3::splat(f64::NAN)] {
+            let up = t.update_single(&FingertipInput {
+                thumb,
+                index: b,
+                index_dir: None,
+            });
+            assert_eq!(up.held, None);
+            assert_eq!(up.grasper.pose.translation, 2.5 * b);
+            assert_eq!(up.grasper.aperture, 0.0);
+            let e1 = up.grasper.pose.rotation * DVec3::X;
+            assert!((e1 - DVec3::NEG_Y).length() < 1e-12, "{e1:?}");
+            let e2 = up.grasper.pose.rotation * DVec3::Y;
+            assert!((e2 - DVec3::NEG_Y.cross(DVec3::NEG_Z)).length() < 1e-12);
+        }
+        let before = t.last().pose.rotation;
+        let up = t.update_single(&FingertipInput {
+            thumb: DVec3::ZERO,
+            index: DVec3::ONE,
+            index_dir: Some(DVec3::NEG_Y),
+        });
+        assert_eq!(up.held, Some(Degeneracy::PointingAlongAxis));
+        assert_eq!(up.grasper.pose.rotation, before);
+        assert_eq!(up.grasper.pose.translation, DVec3::splat(2.5));
+        let up = t.update_single(&FingertipInput {
+            thumb: DVec3::ZERO,
+            index: DVec3::new(f64::INFINITY, 0.0, 0.0),
+            index_dir: None,
+        });
+        assert_eq!(up.held, Some(Degeneracy::NonFinite));
+        assert!(up.grasper.pose.is_finite());
     }
 
     #[test]

@@ -179,7 +179,12 @@ impl Pipeline {
     /// One haptic update with the two fingertip inputs and the tick length `dt` (s).
     pub fn update(&mut self, input: &FingertipInput, dt: f64) -> &PipelineOutput {
         let n = self.config.default_shape.n;
-        let update = self.tracker.update(input);
+        // One finger: the tip rides on the index alone (`shape` module docs, "One finger").
+        let update = if n == 1 {
+            self.tracker.update_single(input)
+        } else {
+            self.tracker.update(input)
+        };
         let grasper = update.grasper;
         self.out.n = n;
         self.out.grasper = grasper;

@@ -22,6 +22,23 @@
 //! toward `+e2` through `φ = π`), which is the right-hand arrangement: e.g. grasping from above
 //! with fingers down (`d = −Y`) and the thumb toward the user (`e1 = +Z`), `e2 = +X` is the
 //! little-finger side of a right hand. Mirror to a left hand by negating every `φ`.
+//!
+//! # One finger (`n = 1`, [`Morphology::Finger`])
+//! Eq 4–5 need two fingertips: `e1 = (a − b)/r` is the line between them and `r` their distance.
+//! With one animated finger (§6.2 Task 2: "using a single animated fingertip") both lose their
+//! meaning, and the frame degenerates as follows
+//! ([`super::grasper::GrasperTracker::update_single`]):
+//! * origin `s·b` (the scaled index), not eq 4's scaled midpoint `s(a + b)/2`: a tip on the
+//!   midpoint would move with the thumb too, so by eq 12 the thumb would feel half of every
+//!   contact the index makes (`∂h/∂a = s/2`), while a person touches with the index alone.
+//!   On the index, `∂h/∂a = 0` and the thumb device renders exactly nothing
+//!   ([`super::feedback`], "One finger"). The index, not the thumb, because it carries the
+//!   gimbal that reports the pointing `d` (eq 4's `b e1`), and it is the finger people touch with;
+//! * `e1` fixed to world down ([`super::grasper::SINGLE_FINGER_AXIS`]) in place of the missing
+//!   grasp axis, so the pad of the finger at `φ = π` faces down, as when pressing a surface;
+//!   `e2`, `e3` follow from `d` as in eq 4;
+//! * `r = 0`: no aperture, so eq 5 leaves `(ρ cos φ, ρ sin φ, z)`, a fixed offset from the index
+//!   (θ_d has `σ = ρ = z = 0`, the tip on the index itself). Nothing depends on the thumb.
 
 use glam::{DQuat, DVec3};
 
@@ -61,7 +78,7 @@ mod tests {
     use super::*;
     use glam::DMat3;
     use proptest::prelude::*;
-    use std::f64::consts::TAU;
+    use std::f64::consts::{PI, TAU};
 
     #[test]
     fn pad_frame_constant_matches_its_matrix() {
@@ -187,11 +204,19 @@ mod tests {
             let s = m.default_shape();
             assert_eq!(s.n, m.fingers());
             assert_eq!(m.finger_names().len(), s.n);
-            assert_eq!(m.finger_names()[0], "thumb");
-            assert_eq!(s.fingers()[0].phi, 0.0);
             assert_eq!(m.name().parse::<Morphology>(), Ok(m));
             assert_eq!(m.name().to_uppercase().parse::<Morphology>(), Ok(m));
             assert_eq!(m.to_string(), m.name());
+            if m == Morphology::Finger {
+                // The pinch's index alone, with no aperture to follow.
+                assert_eq!(m.finger_names(), ["index"]);
+                let f = s.fingers()[0];
+                assert_eq!((s.n, f.sigma, f.rho, f.phi, f.z), (1, 0.0, 0.0, PI, 0.0));
+                assert_eq!(f.phi, Morphology::Pinch.default_shape().fingers()[1].phi);
+                continue;
+            }
+            assert_eq!(m.finger_names()[0], "thumb");
+            assert_eq!(s.fingers()[0].phi, 0.0);
             for f in s.fingers() {
                 assert_eq!((f.sigma, f.rho, f.z), (0.5, 0.0, 0.0));
             }

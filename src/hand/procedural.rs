@@ -18,6 +18,12 @@
 //! | human | (0.045, 0, 0.11) | (−e2, (−sin τ, 0, cos τ), (−cos τ, 0, −sin τ)), τ = 0.7 | thumb CMC(2) MCP IP; 4 × MCP(2) PIP DIP |
 //! | tripod, pinch | (0, 0, 0.09) | (e2, e1, −e3) | base yaw+pitch, 2 pitch |
 //! | claw | (0, 0, 0.09) | (e2, e1, −e3) | base yaw+pitch, 1 pitch |
+//! | finger | (0, 0, 0.09) | (e2, e1, −e3) | one index: base yaw+pitch, 2 pitch, on a palm stub |
+//!
+//! The finger's tip rests on the grasper origin (its θ_d has `σ = ρ = z = 0`, and a one-finger
+//! grasper sits on the operator's index, `grasp::shape` "One finger"), its base 2 cm up the
+//! `−e1` side and 7.5 cm back along `e3`, so the rest finger reaches forward and down with
+//! its pad facing `e1` (world down).
 
 use glam::{DMat3, DQuat, DVec3};
 
@@ -63,6 +69,7 @@ impl HandRig {
             Morphology::Tripod => robot(m, 0.03, 0.075, &[0.045, 0.035, 0.025], &[0.4, 0.3]),
             Morphology::Claw => robot(m, 0.025, 0.07, &[0.05, 0.04], &[0.5]),
             Morphology::Pinch => robot(m, 0.03, 0.075, &[0.045, 0.035, 0.025], &[0.4, 0.3]),
+            Morphology::Finger => robot(m, 0.02, 0.075, &[0.045, 0.035, 0.025], &[0.4, 0.3]),
         };
         build(m, wrist_offset, &specs)
     }

@@ -305,7 +305,7 @@ impl Checker<'_> {
         if raw.get_ref().is_empty() {
             return Err(self.at(
                 Some(raw.span().start),
-                "`hands` is empty; list at least one of human, tripod, claw, pinch (the first is the default)",
+                "`hands` is empty; list at least one of human, tripod, claw, pinch, finger (the first is the default)",
             ));
         }
         let mut hands = Vec::new();
@@ -314,7 +314,7 @@ impl Checker<'_> {
                 self.at(
                     Some(h.span().start),
                     format!(
-                        "unknown hand `{}`; use one of human, tripod, claw, pinch",
+                        "unknown hand `{}`; use one of human, tripod, claw, pinch, finger",
                         h.get_ref()
                     ),
                 )
@@ -720,7 +720,7 @@ impl Checker<'_> {
                 self.at(
                     here,
                     format!(
-                        "unknown hand `{}` in task.preshape; use one of human, tripod, claw, pinch",
+                        "unknown hand `{}` in task.preshape; use one of human, tripod, claw, pinch, finger",
                         p.hand.get_ref()
                     ),
                 )

@@ -370,15 +370,36 @@ pub fn onset_spread(records: &[TickRecord], k: usize) -> Option<f64> {
     })
 }
 
-/// Scratch force: Σ normal force of the fingertips on the surface, N.
+/// The fingertip Task 2 measures: the index, finger 0 of the one-finger hand (the task's
+/// "single animated fingertip", §6.2) and finger 1 (after the thumb) of every other hand.
+pub fn scratch_finger(n: usize) -> usize {
+    if n == 1 { 0 } else { 1 }
+}
+
+/// Scratch force: the normal force of the one scratching fingertip ([`scratch_finger`]) on the
+/// surface, N; 0 while it does not touch it. Other fingertips of a multi-finger hand are not
+/// part of it: the paper's measure is one fingertip's force (Fig. 9).
 pub fn scratch_force(r: &TickRecord, surface: usize) -> f64 {
-    grip_force(r, surface)
+    let i = scratch_finger(r.output.n);
+    if i >= r.output.n.min(r.output.contacts.len()) {
+        return 0.0;
+    }
+    r.output.contacts[i]
+        .filter(|c| c.object == surface)
+        .map_or(0.0, |c| r.output.wrenches[i].force.dot(c.normal).max(0.0))
+}
+
+/// Whether the scratching fingertip touches the surface.
+fn scratch_touching(r: &TickRecord, surface: usize) -> bool {
+    let i = scratch_finger(r.output.n);
+    i < r.output.n.min(r.output.contacts.len())
+        && r.output.contacts[i].is_some_and(|c| c.object == surface)
 }
 
 fn scratch_metrics(records: &[TickRecord], ctx: &TrialContext) -> (Outcome, TrialMetrics) {
     let k = ctx.target;
-    let Some(on) = records.iter().position(|r| touching(r, k) >= 1) else {
-        return failed("no contact with the surface");
+    let Some(on) = records.iter().position(|r| scratch_touching(r, k)) else {
+        return failed("no fingertip contact with the surface");
     };
     // The scratch ends where the script's sliding `hold` step ends (the lift-off after it is
     // not part of the scratch); for a person, at the last contact.
@@ -390,7 +411,7 @@ fn scratch_metrics(records: &[TickRecord], ctx: &TrialContext) -> (Outcome, Tria
         .map(|(i, _)| i as u16)
         .collect();
     let off = if hold_steps.is_empty() {
-        records.iter().rposition(|r| touching(r, k) >= 1)
+        records.iter().rposition(|r| scratch_touching(r, k))
     } else {
         records.iter().rposition(|r| hold_steps.contains(&r.phase))
     }
@@ -399,7 +420,7 @@ fn scratch_metrics(records: &[TickRecord], ctx: &TrialContext) -> (Outcome, Tria
     let window = &records[on..=off];
     let f: Vec<f64> = window
         .iter()
-        .filter(|r| touching(r, k) >= 1)
+        .filter(|r| scratch_touching(r, k))
         .map(|r| scratch_force(r, k))
         .collect();
     let dt = if records.len() > 1 {
@@ -601,7 +622,7 @@ pub fn traces(records: &[TickRecord], ctx: &TrialContext) -> Vec<(&'static str, 
                 ("lift_velocity", aligned(t0, -0.5, 2.0, &|i| v[i])),
             ]
         }
-        StudyTask::Scratch => match records.iter().position(|r| touching(r, k) >= 1) {
+        StudyTask::Scratch => match records.iter().position(|r| scratch_touching(r, k)) {
             Some(on) => vec![(
                 "scratch_force",
                 aligned(records[on].time_s, -0.2, 2.5, &|i| {

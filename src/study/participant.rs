@@ -253,7 +253,7 @@ impl TrialVariation {
         if !self.varied {
             return op;
         }
-        let coupling = config.force.stiffness * 0.5 * config.grasper.scale;
+        let coupling = sink_coupling(config);
         let max_squeeze_n = 0.8 * SafetyLimits::default().max_force_n;
         let sigma = sigma_mean(&config.default_shape);
         let load_ratio = self
@@ -267,6 +267,14 @@ impl TrialVariation {
                 max_squeeze_n,
             })
     }
+}
+
+/// Device force per metre of one fingertip's sink into a surface: `C·s/2` for a hand on eq
+/// 4's midpoint grasper (each input carries half of a tip's motion), `C·s` for the one-finger
+/// hand (Task 2), whose tip rides on the index alone (`grasp::feedback`, "One finger").
+pub fn sink_coupling(config: &PipelineConfig) -> f64 {
+    let per_input = if config.default_shape.n == 1 { 1.0 } else { 0.5 };
+    config.force.stiffness * per_input * config.grasper.scale
 }
 
 /// Mean σ of a hand shape (eq 5's fingertip circle radius per unit aperture).

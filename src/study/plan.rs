@@ -38,6 +38,10 @@ pub enum PlanError {
 /// Workspace scale of the default grasper (eq 4); the operator moves 1/s of the grasper.
 const OPEN_MARGIN_M: f64 = 0.035;
 
+/// Thumb–index distance of a one-finger hand's operator, m: the thumb has no role (the one
+/// fingertip follows the index alone), so it rests where a relaxed hand keeps it.
+const ONE_FINGER_THUMB_GAP_M: f64 = 0.03;
+
 /// Aperture r that puts the fingertip circle (radius σ̄·r, eq 5) at `radius`.
 fn aperture_for_radius(shape: &HandShape, radius: f64) -> f64 {
     let sigma = shape.fingers().iter().map(|f| f.sigma).sum::<f64>() / shape.n.max(1) as f64;
@@ -184,7 +188,7 @@ pub fn plan_trial(
     let grasp_axis = glam::DQuat::from_rotation_y(v.approach_azimuth_rad) * grasp_axis;
     let first_width = width_along(world, first, first_point, grasp_axis);
     let start_centre = first_point + DVec3::new(0.0, 0.15, 0.0) - grasp_axis.cross(DVec3::Y) * 0.06;
-    let start_aperture = open_for(first_width, reach_radius(world, first, first_point));
+    let mut start_aperture = open_for(first_width, reach_radius(world, first, first_point));
     let mut contact_pair = None;
     let grip_mu = world.objects()[first].friction.static_mu;
     if v.varied {
@@ -376,8 +380,21 @@ pub fn plan_trial(
             let s = world.pose(surface).translation;
             let (_, hi) = extent(surface);
             let top = s.y + hi.y;
-            let open = aperture_for_radius(shape, 0.02);
-            let start = DVec3::new(s.x - 0.04, top + 0.05, s.z);
+            let tip_start = DVec3::new(s.x - 0.04, top + 0.05, s.z);
+            // With one finger (§6.2 Task 2's "single animated fingertip") the script drives
+            // the index: its tip is the scaled index s·b (`grasp::shape`, "One finger"), the
+            // script's centre s·(a + b)/2 sits s·r/2 from it along the grasp axis, and the
+            // thumb rests a relaxed 3 cm from the index, out of play. A multi-finger hand
+            // scratches with its fingertip circle's centre, as before.
+            let (open, start) = if shape.n == 1 {
+                let open = ONE_FINGER_THUMB_GAP_M;
+                (open, tip_start + grasp_axis * (0.5 * scale * open))
+            } else {
+                (aperture_for_radius(shape, 0.02), tip_start)
+            };
+            if shape.n == 1 {
+                start_aperture = open;
+            }
             script
                 .push(
                     "reach",

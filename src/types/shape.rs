@@ -1,7 +1,10 @@
 //! What the animated hand is: its morphology and its shape θ (eq 6), as plain data.
 //!
-//! Finger 0 is always the thumb at `φ = 0`; the others follow in the order and handedness
-//! that `grasp::shape` documents (its eq 5–7 place them in the grasper frame).
+//! Finger 0 is the thumb at `φ = 0` in every morphology with two or more fingers; the others
+//! follow in the order and handedness that `grasp::shape` documents (its eq 5–7 place them in
+//! the grasper frame). The one-finger morphology ([`Morphology::Finger`]) has no thumb: its
+//! only finger is the index, placed on the operator's index fingertip (`grasp::shape`, "One
+//! finger").
 
 use std::f64::consts::{PI, TAU};
 use std::str::FromStr;
@@ -93,6 +96,9 @@ pub enum Morphology {
     Claw,
     /// Two opposing fingers, a plain pinch.
     Pinch,
+    /// One fingertip (the index) on the operator's index: touching and scratching surfaces
+    /// (§6.2 Task 2: "using a single animated fingertip"). It cannot grasp.
+    Finger,
 }
 
 /// Half-spread of the human four-finger arc around `φ = π`, inner and outer pairs (radians).
@@ -103,11 +109,12 @@ const HUMAN_OUTER: f64 = 0.75;
 const CLAW_SPREAD: f64 = 0.5;
 
 impl Morphology {
-    pub const ALL: [Morphology; 4] = [
+    pub const ALL: [Morphology; 5] = [
         Morphology::Human,
         Morphology::Tripod,
         Morphology::Claw,
         Morphology::Pinch,
+        Morphology::Finger,
     ];
 
     pub fn fingers(self) -> usize {
@@ -120,6 +127,7 @@ impl Morphology {
             Morphology::Tripod => "tripod",
             Morphology::Claw => "claw",
             Morphology::Pinch => "pinch",
+            Morphology::Finger => "finger",
         }
     }
 
@@ -129,6 +137,7 @@ impl Morphology {
             Morphology::Human => &["thumb", "index", "middle", "ring", "little"],
             Morphology::Tripod | Morphology::Claw => &["thumb", "index", "middle"],
             Morphology::Pinch => &["thumb", "index"],
+            Morphology::Finger => &["index"],
         }
     }
 
@@ -137,7 +146,9 @@ impl Morphology {
     ///   arc opposite the thumb, centred on the index input (φ = π), ≈0.5 rad apart;
     /// * tripod: `0, 4π/3, 2π/3` (= [`HandShape::circular`]`(3)`);
     /// * claw: `0, π + 0.5, π − 0.5`, one opposing two;
-    /// * pinch: `0, π` (= `circular(2)`), the two tips exactly on the user's fingertips.
+    /// * pinch: `0, π` (= `circular(2)`), the two tips exactly on the user's fingertips;
+    /// * finger: one tip at `φ = π` with `σ = 0`: on the operator's index itself (a single
+    ///   finger has no aperture to follow; `grasp::shape`, "One finger").
     pub fn default_shape(self) -> HandShape {
         let phis: &[f64] = match self {
             Morphology::Human => &[
@@ -150,12 +161,19 @@ impl Morphology {
             // Same arithmetic as `circular(3)`, so the two agree bit for bit.
             Morphology::Tripod => &[0.0, TAU - TAU / 3.0, TAU - TAU * 2.0 / 3.0],
             Morphology::Claw => &[0.0, PI + CLAW_SPREAD, PI - CLAW_SPREAD],
-            Morphology::Pinch => &[0.0, PI],
+            Morphology::Pinch | Morphology::Finger => &[0.0, PI],
         };
+        // The finger keeps the pinch's index (φ = π) alone.
+        let phis = if self == Morphology::Finger {
+            &phis[1..]
+        } else {
+            phis
+        };
+        let sigma = if self == Morphology::Finger { 0.0 } else { 0.5 };
         let mut fingers = [FingerShape::default(); MAX_FINGERS];
         for (f, &phi) in fingers.iter_mut().zip(phis) {
             *f = FingerShape {
-                sigma: 0.5,
+                sigma,
                 rho: 0.0,
                 phi,
                 z: 0.0,
@@ -174,9 +192,9 @@ impl std::fmt::Display for Morphology {
     }
 }
 
-/// A morphology name that is none of human, tripod, claw, pinch.
+/// A morphology name that is none of human, tripod, claw, pinch, finger.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown morphology {0:?} (expected human, tripod, claw or pinch)")]
+#[error("unknown morphology {0:?} (expected human, tripod, claw, pinch or finger)")]
 pub struct UnknownMorphology(pub String);
 
 impl FromStr for Morphology {

@@ -51,7 +51,18 @@ pub fn lift_records(ticks: usize, every: usize) -> (World, Vec<TickRecord>) {
 
 /// [`lift_records`] with `hand`.
 pub fn lift_records_with(hand: Morphology, ticks: usize, every: usize) -> (World, Vec<TickRecord>) {
-    let path = manifest().join("assets/scenes/lift-block.toml");
+    scene_records_with("lift-block.toml", hand, ticks, every)
+}
+
+/// [`lift_records_with`] on another shipped scene (`assets/scenes/<file>`), e.g. the
+/// one-finger hand's scratch.
+pub fn scene_records_with(
+    file: &str,
+    hand: Morphology,
+    ticks: usize,
+    every: usize,
+) -> (World, Vec<TickRecord>) {
+    let path = manifest().join("assets/scenes").join(file);
     let scene = Scene::load(&path).expect("lift scene");
     let opts = DemoOptions {
         scene: path,
