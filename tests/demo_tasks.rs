@@ -185,7 +185,11 @@ fn scratch_keeps_a_light_contact() {
             .surface_contact
             .as_ref()
             .expect("surface contact");
-        assert!(c.contact_s >= 1.0, "{hand}: touched only {:.2} s", c.contact_s);
+        assert!(
+            c.contact_s >= 1.0,
+            "{hand}: touched only {:.2} s",
+            c.contact_s
+        );
         assert!(
             c.mean_normal_force_n > 0.0 && c.mean_normal_force_n <= 0.5,
             "{hand}: mean {}",

@@ -80,7 +80,11 @@ fn gpr_shapes_one_finger_with_three_outputs() {
     let mut out = prior;
     gpr.predict(sample.context, &mut out);
     assert_eq!(out.n, 1);
-    assert!((out.fingers[0].z - 0.0015).abs() < 1e-5, "z {}", out.fingers[0].z);
+    assert!(
+        (out.fingers[0].z - 0.0015).abs() < 1e-5,
+        "z {}",
+        out.fingers[0].z
+    );
     assert!((out.fingers[0].phi - PI).abs() < 1e-9);
     assert_eq!(out.fingers[0].sigma, 0.0);
     // Far from the sample: θ_d again.

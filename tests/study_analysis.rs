@@ -474,7 +474,10 @@ fn scratch_force_mean_sd_and_time_to_steady() {
         .filter(|r| (1.0..=1.7).contains(&r.time_s))
         .map(|r| metrics::scratch_force(r, 1))
         .collect();
-    assert!(steady.iter().all(|&x| (x - 0.3).abs() < 1e-12), "{steady:?}");
+    assert!(
+        steady.iter().all(|&x| (x - 0.3).abs() < 1e-12),
+        "{steady:?}"
+    );
     assert!((metrics::grip_force(&recs[1200], 1) - 0.51).abs() < 1e-12);
     assert!(m.scratch_force_sd_n.unwrap() > 0.1);
     assert!((m.scratch_contact_s.unwrap() - 1.5).abs() < 2e-3);

@@ -256,7 +256,9 @@ mod tests {
                     ..Default::default()
                 });
                 let g = t.update_single(input).grasper;
-                g.pose.mul_pose(&local_tip(g.aperture, &shape.fingers()[0])).translation
+                g.pose
+                    .mul_pose(&local_tip(g.aperture, &shape.fingers()[0]))
+                    .translation
             };
             let h = 1e-6;
             for k in 0..3 {

@@ -300,7 +300,11 @@ mod tests {
     fn single_finger_follows_the_index_alone() {
         let mut t = GrasperTracker::new(GrasperParams::default());
         let b = DVec3::new(0.01, 0.02, -0.03);
-        for thumb in [DVec3::ZERO, DVec3::new(0.2, -0.1, 0.05), DVec3::splat(f64::NAN)] {
+        for thumb in [
+            DVec3::ZERO,
+            DVec3::new(0.2, -0.1, 0.05),
+            DVec3::splat(f64::NAN),
+        ] {
             let up = t.update_single(&FingertipInput {
                 thumb,
                 index: b,

@@ -273,7 +273,11 @@ impl TrialVariation {
 /// 4's midpoint grasper (each input carries half of a tip's motion), `C·s` for the one-finger
 /// hand (Task 2), whose tip rides on the index alone (`grasp::feedback`, "One finger").
 pub fn sink_coupling(config: &PipelineConfig) -> f64 {
-    let per_input = if config.default_shape.n == 1 { 1.0 } else { 0.5 };
+    let per_input = if config.default_shape.n == 1 {
+        1.0
+    } else {
+        0.5
+    };
     config.force.stiffness * per_input * config.grasper.scale
 }
 
