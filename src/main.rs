@@ -181,6 +181,11 @@ struct RunArgs {
     /// Record a take from the first tick (into --takes; the record button stops it).
     #[arg(long)]
     record: bool,
+    /// Do not learn from this session's grasps (continuous self-sampling, §8, is on by
+    /// default: each grasp's stable hold teaches the object's library, saved at exit to
+    /// <takes>/samples-<scene>-<hand>-<object>.learned.json).
+    #[arg(long)]
+    no_self_sampling: bool,
     /// Haptic arms (`--device phantom` / `dhd`).
     #[command(flatten)]
     arms: graspxr::app::arms::ArmArgs,
@@ -464,6 +469,7 @@ fn run_live(args: RunArgs) -> Result<()> {
         report: args.report,
         samples: args.samples,
         record: args.record,
+        self_sampling: !args.no_self_sampling,
         study: live_study(
             args.study,
             args.study_out,

@@ -28,6 +28,7 @@ fn options(dir: &std::path::Path, calibration: Option<PathBuf>) -> LiveOptions {
         samples: None,
         study: None,
     }
+    self_sampling: true,
 }
 
 #[test]

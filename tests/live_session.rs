@@ -27,6 +27,7 @@ fn options(tag: &str) -> LiveOptions {
         samples: None,
         study: None,
     }
+    self_sampling: true,
 }
 
 const VIEW: ViewBasis = ViewBasis {

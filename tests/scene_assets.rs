@@ -48,6 +48,7 @@ fn a_live_session_and_its_render_binding_build_each_object_once() {
         workspace_scale: None,
         samples: None,
         study: None,
+        self_sampling: true,
     };
     let before = builds();
     let session = LiveSession::start(&opts).expect("live session");

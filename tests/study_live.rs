@@ -40,6 +40,7 @@ fn options(tag: &str, device: LiveDevice, trials: usize) -> (LiveOptions, PathBu
             trials,
             seed: 3,
         })),
+        self_sampling: true,
     };
     (opts, out)
 }

@@ -294,6 +294,7 @@ mod tests {
             workspace_scale: None,
             samples: None,
             study: None,
+            self_sampling: true,
         })
         .expect("the lift scene starts");
         let objects = session.scene.objects.len() + 1;

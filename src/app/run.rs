@@ -35,6 +35,8 @@ pub struct RunOptions {
     /// step through that task's protocol; `--study-results DIR`: show a study directory's
     /// report in the panel and list its takes for review (src/app/live/study.rs).
     pub study: Option<crate::app::live::study::StudyMode>,
+    /// Continuous self-sampling (on unless `--no-self-sampling`; [`LiveOptions::self_sampling`]).
+    pub self_sampling: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -72,6 +74,7 @@ pub fn run(opts: RunOptions) -> Result<String, RunError> {
         workspace_scale: headset_here.then_some(1.0),
         samples: opts.samples,
         study: opts.study.clone(),
+        self_sampling: opts.self_sampling,
     };
     match choice.place {
         Place::Headset(system) => {

@@ -14,7 +14,8 @@
 //! | [`loop_client`] | commands to the loop, snapshot and statistics back, retired models dropped | frame |
 //! | [`recording`] | takes through the one recorder thread ([`crate::take::SessionRecorder`]) | recorder |
 //! | [`review`] | take A under review, take B compared in lockstep | frame |
-//! | [`shaping`] | sample sets; GPR builds and hyperparameter fits | trainer |
+//! | [`shaping`] | sample libraries; GPR builds and hyperparameter fits | trainer |
+//! | [`self_sampling`] | each grasp's gated sample from the snapshots (§8) | frame |
 //! | [`files`] | opening takes, listing them, sample files | file worker |
 //!
 //! The frame thread never waits on the disk or on an O(m³) build: it queues jobs and, in
@@ -27,6 +28,7 @@ pub mod files;
 pub mod loop_client;
 pub mod recording;
 pub mod review;
+pub mod self_sampling;
 pub mod setup;
 pub mod shaping;
 pub mod study;
@@ -48,7 +50,7 @@ use self::shaping::{Shaping, ShapingError, ShapingEvent};
 use super::demo::{self, DemoError};
 use crate::device::HapticDevice;
 use crate::device::mouse::MouseMapper;
-use crate::grasp::adapt::SampleSet;
+use crate::grasp::adapt::{SampleLibrary, SampleSet};
 use crate::grasp::shape::Morphology;
 use crate::hand::{HandPose, HandRig, IkSolver, WristMode};
 use crate::record::TickRecord;
@@ -96,6 +98,13 @@ pub struct LiveOptions {
     /// `run --study TASK`: the live session steps through that task's protocol; or
     /// `run --study-results DIR`: the panel shows that study's report ([`study`]).
     pub study: Option<study::StudyMode>,
+    /// Continuous self-sampling (§8, [`self_sampling`]; `run --no-self-sampling` turns it
+    /// off): each grasp of a movable object teaches its library and the model is refitted
+    /// and swapped in between grasps; the session then starts with adaptation on, and
+    /// [`LiveSession::stop`] writes each taught library to
+    /// [`LiveSession::learned_samples_path`] (never over the `--samples` file). Off in a
+    /// `--study` (Task 4 learns from its practice block only).
+    pub self_sampling: bool,
 }
 
 /// What the session keeps of a real haptic arm: its faults (shown as one line each in the
@@ -174,6 +183,12 @@ pub struct LiveSession {
     study: Option<study::LiveStudy>,
     /// Loop rate, Hz (a study restarts the loop at each attempt).
     rate_hz: f64,
+    /// Continuous self-sampling, when on.
+    sampler: Option<self_sampling::SelfSampler>,
+    /// Per object: samples self-sampling inserted this session, and the size of the last
+    /// model sent to the loop.
+    learned: Vec<u64>,
+    model_len: Vec<usize>,
 }
 
 impl LiveSession {
@@ -255,7 +270,10 @@ impl LiveSession {
             path: what.into(),
             why: e.to_string(),
         };
-        let mut sets: Vec<SampleSet> = sets;
+        let mut libs: Vec<SampleLibrary> = sets
+            .iter()
+            .map(|s: &SampleSet| SampleLibrary::from_set(s, None, &[]))
+            .collect();
         let mut preloaded = None;
         if let Some(path) = &opts.samples {
             let lib = crate::grasp::adapt::SampleLibrary::load(path)?;
@@ -263,7 +281,7 @@ impl LiveSession {
                 path: path.display().to_string(),
                 why,
             };
-            let Some(k) = sets.iter().position(|s| s.object == lib.object) else {
+            let Some(k) = libs.iter().position(|s| s.object == lib.object) else {
                 return Err(bad(format!(
                     "samples are for object `{}`, which {} does not have; pass the sample file of one of its objects",
                     lib.object, scene.name
@@ -277,10 +295,22 @@ impl LiveSession {
                     shape.n
                 )));
             }
-            sets[k] = lib.to_set().0;
+            // The whole library: its qualities, ages and per-target fit shape the model.
+            libs[k] = lib;
             preloaded = Some(k);
         }
-        let mut shaping = Shaping::new(sets).map_err(|e| part("trainer thread", &e))?;
+        let n_objects = libs.len();
+        let sampler = (opts.self_sampling && opts.study.is_none()).then(|| {
+            let watched = scene
+                .objects
+                .iter()
+                .enumerate()
+                .filter(|(_, o)| o.body != crate::sim::BodyKind::Fixed)
+                .filter_map(|(k, _)| libs.get(k).map(|l| (k, l.prior)))
+                .collect();
+            self_sampling::SelfSampler::new(watched, Default::default())
+        });
+        let mut shaping = Shaping::from_libraries(libs).map_err(|e| part("trainer thread", &e))?;
         if let Some(k) = preloaded {
             shaping.rebuild(k).map_err(|e| part("trainer thread", &e))?;
         }
@@ -297,7 +327,11 @@ impl LiveSession {
             },
             ..RtConfig::default()
         };
-        let (rt, records) = LoopClient::connect(runner::spawn(tick, config)?);
+        let (mut rt, records) = LoopClient::connect(runner::spawn(tick, config)?);
+        if sampler.is_some() {
+            rt.send(Command::SetAdaptation(true))
+                .map_err(|e| part("real-time loop", &e))?;
+        }
         let recording = Recording::spawn(records, opts.takes_dir.clone(), header.clone())
             .map_err(|e| part("recorder thread", &e))?;
         let rig = HandRig::shipped(hand);
@@ -313,9 +347,12 @@ impl LiveSession {
             && let Some(row) = model.samples.get_mut(k)
         {
             row.1 = shaping.rows(k);
-            model.hyper = shaping.set(k).map_or(model.hyper, |s| s.hyper);
+            model.hyper = shaping
+                .library(k)
+                .map_or(model.hyper, SampleLibrary::reference_hyper);
             model.selected_object = k;
         }
+        model.adaptation = sampler.is_some();
         model.status.device = match opts.device {
             LiveDevice::Mouse => "mouse",
             LiveDevice::Scripted => "scripted operator",
@@ -344,6 +381,9 @@ impl LiveSession {
             arm_faults: Vec::new(),
             study: None,
             rate_hz: opts.rate_hz,
+            sampler,
+            learned: vec![0; n_objects],
+            model_len: vec![0; n_objects],
         })
     }
 
@@ -416,6 +456,7 @@ impl LiveSession {
     /// the trainer and the file thread have finished (never waiting for them).
     pub fn pump(&mut self, dt: f64) {
         self.rt.pump();
+        self.self_sample();
         self.model.status = self.rt.status(self.model.status.device);
         self.review.advance(dt, &mut self.model);
         let forces = normal_forces(self.display_record());
@@ -431,6 +472,92 @@ impl LiveSession {
         self.poll_files();
         self.poll_arm();
         self.study_poll();
+    }
+
+    /// Feeds the newest snapshot to self-sampling; a grasp that ended with a stable stretch
+    /// goes into its object's library and the trainer refits and rebuilds the model.
+    fn self_sample(&mut self) {
+        let Some(sampler) = &mut self.sampler else {
+            return;
+        };
+        let mut done = Vec::new();
+        sampler.observe(self.rt.latest(), &mut done);
+        for g in done {
+            match self.shaping.learn(g.object, g.sample, g.gated.quality) {
+                Ok(_) => {
+                    self.learned[g.object] += 1;
+                    self.model.samples[g.object].1 = self.shaping.rows(g.object);
+                }
+                Err(e) => self.fail(e),
+            }
+        }
+    }
+
+    /// Continuous self-sampling's counts (None: off).
+    pub fn self_sampling(&self) -> Option<&self_sampling::SelfSampler> {
+        self.sampler.as_ref()
+    }
+
+    /// Samples self-sampling inserted into `object`'s library this session.
+    pub fn learned(&self, object: usize) -> u64 {
+        self.learned.get(object).copied().unwrap_or(0)
+    }
+
+    /// The object's sample library as it stands.
+    pub fn library(&self, object: usize) -> Option<&SampleLibrary> {
+        self.shaping.library(object).ok()
+    }
+
+    /// Samples in the last model of `object` sent to the loop (0: none).
+    pub fn model_len(&self, object: usize) -> usize {
+        self.model_len.get(object).copied().unwrap_or(0)
+    }
+
+    /// Where [`Self::stop`] writes the library self-sampling taught `object`:
+    /// `<takes dir>/samples-<scene>-<hand>-<object>.learned.json`, beside the panel's
+    /// "Save samples" file and never the `--samples` file.
+    pub fn learned_samples_path(&self, object: usize) -> PathBuf {
+        self.samples_path(object).with_extension("learned.json")
+    }
+
+    /// Writes every library self-sampling taught this session (after the trainer's last
+    /// refits), one stderr line each; returns the files.
+    fn save_learned(&mut self) -> Result<Vec<PathBuf>, DemoError> {
+        let t0 = std::time::Instant::now();
+        while self.shaping.busy() && t0.elapsed() < FINISH_TIMEOUT {
+            if self.shaping.wait(FINISH_TIMEOUT).is_none() {
+                break;
+            }
+        }
+        let mut saved = Vec::new();
+        for object in 0..self.learned.len() {
+            let n = self.learned[object];
+            let Ok(lib) = self.shaping.library(object) else {
+                continue;
+            };
+            if n == 0 {
+                continue;
+            }
+            let path = self.learned_samples_path(object);
+            if let Some(dir) = path.parent() {
+                std::fs::create_dir_all(dir).map_err(|e| DemoError::Io {
+                    path: dir.display().to_string(),
+                    why: e.to_string(),
+                })?;
+            }
+            lib.save(&path).map_err(|e| DemoError::Io {
+                path: path.display().to_string(),
+                why: one_line(&e.to_string()),
+            })?;
+            eprintln!(
+                "graspxr run: self-sampling learnt {n} grasp samples of `{}` ({} in its library) → {}",
+                lib.object,
+                lib.len(),
+                path.display()
+            );
+            saved.push(path);
+        }
+        Ok(saved)
     }
 
     /// A haptic arm's faults, shown on stderr as they happened ([`arm_faults`]: which also
@@ -485,6 +612,9 @@ impl LiveSession {
             match event {
                 Ok(ShapingEvent::Model { object, model }) => {
                     let model = model.map(|m| *m);
+                    if let Some(len) = self.model_len.get_mut(object) {
+                        *len = model.as_ref().map_or(0, |m| m.len());
+                    }
                     if let Err(e) = self.rt.send(Command::SetModel { object, model }) {
                         self.fail(e);
                     }
@@ -538,6 +668,10 @@ impl LiveSession {
     ) -> Result<(), LiveError> {
         let set = *set?;
         let hyper = set.hyper;
+        // What self-sampling learnt before is replaced with the rest of the library.
+        if let Some(n) = self.learned.get_mut(object) {
+            *n = 0;
+        }
         self.shaping
             .replace(object, set, self.model.shape.n, path)?;
         self.model.hyper = hyper;
@@ -616,7 +750,7 @@ impl LiveSession {
     fn samples_path(&self, object: usize) -> PathBuf {
         let name = self
             .shaping
-            .sets()
+            .libraries()
             .get(object)
             .map_or("object", |s| s.object.as_str());
         self.takes_dir.join(format!(
@@ -665,12 +799,12 @@ impl LiveSession {
                 self.model.samples[object].1 = self.shaping.rows(object);
             }
             UiAction::SaveSamples { object } => {
-                let set = Box::new(self.shaping.set(object)?.clone());
+                let set = Box::new(self.shaping.set(object)?);
                 let path = self.samples_path(object);
                 self.files.submit(FileJob::SaveSamples { path, set })?;
             }
             UiAction::LoadSamples { object } => {
-                self.shaping.set(object)?;
+                self.shaping.library(object)?;
                 let path = self.samples_path(object);
                 self.files.submit(FileJob::LoadSamples { object, path })?;
             }
@@ -718,6 +852,7 @@ impl LiveSession {
     /// Stops recording (finishing the take) and the loop (device forces go to zero).
     pub fn stop(mut self) -> Result<Option<(PathBuf, u64)>, DemoError> {
         self.model.recording = false;
+        let learned = self.save_learned();
         let take = self
             .recording
             .finish(FINISH_TIMEOUT)
@@ -742,6 +877,7 @@ impl LiveSession {
             eprintln!("graspxr run: {}", servo.summary());
         }
         stopped?;
+        learned?;
         Ok(take)
     }
 }

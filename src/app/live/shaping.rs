@@ -1,17 +1,29 @@
-//! Adaptive shaping in a live session (§5, eq 13–18): the per-object sample sets S the
-//! animator edits, and the GPR models built from them, built and fitted on a trainer thread
-//! so the O(m³) Cholesky of [`Gpr::from_set`] and the hyperparameter fit's iterations never
-//! run on the display/XR frame thread (DESIGN §1, "trainer thread"). A finished model comes
-//! back as a [`ShapingEvent::Model`], which the session moves to the real-time loop through
-//! `Command::SetModel`, unchanged.
+//! Adaptive shaping in a live session (§5, eq 13–18; §8 self-sampling): one sample library
+//! per scene object ([`SampleLibrary`]: the samples the animator adds or loads and the ones
+//! the session's continuous self-sampling learns, merged, aged and quality-weighted as in a
+//! study), and the GPR models built from them, built and fitted on a trainer thread so the
+//! O(m³) Cholesky of [`SampleLibrary::model`] and the per-target maximum-likelihood fit's
+//! iterations never run on the display/XR frame thread (DESIGN §1, "trainer thread"). A
+//! finished model comes back as a [`ShapingEvent::Model`], which the session moves to the
+//! real-time loop through `Command::SetModel`, unchanged.
 //!
-//! Edits bump a per-object generation; a build answered for an older generation is dropped,
-//! and the trainer skips builds superseded by a later one in its queue, so dragging a
-//! hyperparameter slider builds only as fast as the trainer can, never a backlog.
+//! Edits bump a per-object generation; a build answered for an older generation is dropped
+//! (its fitted hyperparameters are kept), and the trainer skips builds superseded by a later
+//! one in its queue (the later one inherits their fit), so dragging a hyperparameter slider
+//! builds only as fast as the trainer can, never a backlog.
+//!
+//! Hyperparameters: the animator's slider sets the panel's single-σ values for every target
+//! ([`TargetHyper::shared`]) and "Fit" fits them per target; a self-sampled grasp refits
+//! them automatically as the offline learner does ([`SampleLibrary::refit`], from
+//! `fit_from` samples on), while samples the animator adds keep the values the animator set.
 
-use crate::grasp::adapt::{AdaptError, Gpr, Hyper, SampleSet, fit_hyperparameters, take_sample};
+use crate::grasp::adapt::{
+    AdaptError, Gpr, Hyper, Inserted, SampleLibrary, SampleSet, ShapingSample, TargetHyper,
+    fit_hyperparameters, fit_target_hyper, take_sample,
+};
 use crate::record::TickRecord;
 use crate::ui::SampleRow;
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::mpsc;
 use std::thread::JoinHandle;
@@ -54,15 +66,29 @@ pub enum ShapingError {
     TrainerStopped,
 }
 
+/// Whether a build refits the hyperparameters first (ordered: a skipped build hands the
+/// strongest of its level and the next one's to the next).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Refit {
+    /// Build with the library's hyperparameters.
+    No,
+    /// [`SampleLibrary::refit`]: per-target maximum likelihood once the library has
+    /// `fit_from` samples (what the offline learner does after each grasp).
+    Auto,
+    /// The panel's "Fit": per-target maximum likelihood from 2 samples on.
+    Force,
+}
+
 /// Work for the trainer thread.
 pub enum TrainJob {
-    /// Builds the model of `set` (none for an empty set).
+    /// Builds the model of `library` (none for an empty one), refitting first as asked.
     Build {
         object: usize,
         generation: u64,
-        set: Box<SampleSet>,
+        library: Box<SampleLibrary>,
+        refit: Refit,
     },
-    /// Fits hyperparameters to `set` by maximum marginal likelihood.
+    /// Fits single-σ hyperparameters to `set` by maximum marginal likelihood ([`FitJob`]).
     Fit { object: usize, set: Box<SampleSet> },
 }
 
@@ -72,6 +98,9 @@ pub enum TrainResult {
         generation: u64,
         name: String,
         model: Result<Option<Box<Gpr>>, AdaptError>,
+        /// The refit's result when the build refitted; `forced`: the panel asked for it.
+        fitted: Option<Result<TargetHyper, AdaptError>>,
+        forced: bool,
     },
     Fitted {
         object: usize,
@@ -132,34 +161,65 @@ impl Drop for Trainer {
     }
 }
 
+/// One build: refit (as asked), then the model of the library with the hyperparameters
+/// it ends with. An automatic refit that fails keeps the previous values (as the offline
+/// learner does); a forced one reports its error.
+fn build(
+    object: usize,
+    generation: u64,
+    library: &SampleLibrary,
+    refit: Refit,
+) -> TrainResult {
+    let mut lib = library.clone();
+    let fitted = match refit {
+        Refit::No => None,
+        Refit::Auto => lib.refit().ok().map(|_| Ok(lib.hyper)),
+        Refit::Force => {
+            let samples: Vec<ShapingSample> = lib.entries().iter().map(|e| e.sample).collect();
+            let r = fit_target_hyper(&lib.prior, &samples, &lib.qualities(), Some(lib.hyper));
+            if let Ok(h) = r {
+                lib.hyper = h;
+            }
+            Some(r)
+        }
+    };
+    TrainResult::Built {
+        object,
+        generation,
+        name: lib.object.clone(),
+        model: lib.model().map(|m| m.map(Box::new)),
+        fitted,
+        forced: refit == Refit::Force,
+    }
+}
+
 fn train(rx: &mpsc::Receiver<TrainJob>, tx: &mpsc::Sender<TrainResult>) {
     while let Ok(first) = rx.recv() {
         let mut batch = vec![first];
         batch.extend(rx.try_iter());
+        // Refit levels of skipped builds, handed to the object's next build.
+        let mut owed: Vec<(usize, Refit)> = Vec::new();
         for (i, job) in batch.iter().enumerate() {
             let result = match job {
                 TrainJob::Build {
                     object,
                     generation,
-                    set,
+                    library,
+                    refit,
                 } => {
                     let superseded = batch[i + 1..]
                         .iter()
                         .any(|j| matches!(j, TrainJob::Build { object: o, .. } if o == object));
+                    let inherited = owed
+                        .iter()
+                        .position(|(o, _)| o == object)
+                        .map(|k| owed.swap_remove(k).1);
+                    let refit = inherited.map_or(*refit, |r| r.max(*refit));
                     if superseded {
+                        owed.push((*object, refit));
                         continue;
                     }
-                    let model = if set.samples.is_empty() {
-                        Ok(None)
-                    } else {
-                        Gpr::from_set(set).map(|m| Some(Box::new(m)))
-                    };
-                    TrainResult::Built {
-                        object: *object,
-                        generation: *generation,
-                        name: set.object.clone(),
-                        model,
-                    }
+                    build(*object, *generation, library, refit)
                 }
                 TrainJob::Fit { object, set } => TrainResult::Fitted {
                     object: *object,
@@ -182,61 +242,77 @@ pub enum ShapingEvent {
         object: usize,
         model: Option<Box<Gpr>>,
     },
-    /// A fit finished; the set's hyperparameters are already updated (and a rebuild queued).
+    /// The panel's fit finished; the library's hyperparameters are updated (this is their
+    /// single-σ view).
     Hyper { object: usize, hyper: Hyper },
 }
 
-/// The sample sets and the trainer that turns them into models.
+/// The sample libraries and the trainer that turns them into models.
 pub struct Shaping {
-    sets: Vec<SampleSet>,
+    libs: Vec<SampleLibrary>,
     trainer: Trainer,
     /// Per object: the newest generation asked for and the newest delivered.
     wanted: Vec<u64>,
     delivered: Vec<u64>,
-    fits: usize,
+    /// Events taken from one result and not yet handed out.
+    pending: VecDeque<Result<ShapingEvent, ShapingError>>,
 }
 
 impl Shaping {
+    /// One library per object, each holding that object's set (qualities 1).
     pub fn new(sets: Vec<SampleSet>) -> Result<Self, ShapingError> {
-        let n = sets.len();
+        Self::from_libraries(
+            sets.iter()
+                .map(|s| SampleLibrary::from_set(s, None, &[]))
+                .collect(),
+        )
+    }
+
+    pub fn from_libraries(libs: Vec<SampleLibrary>) -> Result<Self, ShapingError> {
+        let n = libs.len();
         Ok(Self {
-            sets,
+            libs,
             trainer: Trainer::spawn()?,
             wanted: vec![0; n],
             delivered: vec![0; n],
-            fits: 0,
+            pending: VecDeque::new(),
         })
     }
 
-    pub fn sets(&self) -> &[SampleSet] {
-        &self.sets
+    pub fn libraries(&self) -> &[SampleLibrary] {
+        &self.libs
     }
 
-    pub fn set(&self, object: usize) -> Result<&SampleSet, ShapingError> {
-        self.sets.get(object).ok_or(ShapingError::NoObject(object))
+    pub fn library(&self, object: usize) -> Result<&SampleLibrary, ShapingError> {
+        self.libs.get(object).ok_or(ShapingError::NoObject(object))
     }
 
-    fn set_mut(&mut self, object: usize) -> Result<&mut SampleSet, ShapingError> {
-        self.sets
+    /// The object's samples as a plain (version-1) set: what the panel saves.
+    pub fn set(&self, object: usize) -> Result<SampleSet, ShapingError> {
+        self.library(object).map(|l| l.to_set().0)
+    }
+
+    fn lib_mut(&mut self, object: usize) -> Result<&mut SampleLibrary, ShapingError> {
+        self.libs
             .get_mut(object)
             .ok_or(ShapingError::NoObject(object))
     }
 
     /// The panel's rows for an object's samples: context and mean |Δφ| from the prior.
     pub fn rows(&self, object: usize) -> Vec<SampleRow> {
-        let Some(set) = self.sets.get(object) else {
+        let Some(lib) = self.libs.get(object) else {
             return Vec::new();
         };
-        set.samples
+        lib.entries()
             .iter()
-            .map(|s| SampleRow {
-                context: s.context.to_array(),
+            .map(|e| SampleRow {
+                context: e.sample.context.to_array(),
                 phi_change: {
-                    let shape = s.fingers.to_hand_shape(&set.prior);
+                    let shape = e.sample.fingers.to_hand_shape(&lib.prior);
                     let n = shape.n.max(1);
                     shape.fingers[..shape.n]
                         .iter()
-                        .zip(&set.prior.fingers)
+                        .zip(&lib.prior.fingers)
                         .map(|(a, b)| (a.phi - b.phi).abs())
                         .sum::<f64>()
                         / n as f64
@@ -245,19 +321,24 @@ impl Shaping {
             .collect()
     }
 
-    /// Queues a build of the object's model from its current set.
+    /// Queues a build of the object's model from its current library.
     pub fn rebuild(&mut self, object: usize) -> Result<(), ShapingError> {
-        let set = Box::new(self.set(object)?.clone());
+        self.submit_build(object, Refit::No)
+    }
+
+    fn submit_build(&mut self, object: usize, refit: Refit) -> Result<(), ShapingError> {
+        let library = Box::new(self.library(object)?.clone());
         self.wanted[object] += 1;
         self.trainer.submit(TrainJob::Build {
             object,
             generation: self.wanted[object],
-            set,
+            library,
+            refit,
         })
     }
 
     /// A sample θ_s at context c_s (eq 13–15) from the compliant tips of `record`, which
-    /// must have a finger on the object; queues the rebuild.
+    /// must have a finger on the object; stored at quality 1 and the rebuild queued.
     pub fn add_sample(&mut self, object: usize, record: &TickRecord) -> Result<(), ShapingError> {
         let out = &record.output;
         let pose = record
@@ -276,48 +357,68 @@ impl Shaping {
             .iter()
             .map(|p| p.translation)
             .collect();
-        let set = self.set_mut(object)?;
+        let lib = self.lib_mut(object)?;
         let sample =
-            take_sample(&pose, &out.grasper.pose, &tips, &set.prior).map_err(|source| {
+            take_sample(&pose, &out.grasper.pose, &tips, &lib.prior).map_err(|source| {
                 ShapingError::Sample {
-                    object: set.object.clone(),
+                    object: lib.object.clone(),
                     source,
                 }
             })?;
-        set.samples.push(sample);
+        lib.insert(sample, 1.0)
+            .map_err(|source| ShapingError::Sample {
+                object: lib.object.clone(),
+                source,
+            })?;
         self.rebuild(object)
+    }
+
+    /// One self-sampled grasp's (corrected) sample at its gate quality: merged or added and
+    /// the library aged as in a study ([`SampleLibrary::insert`]), then a refit and rebuild
+    /// queued on the trainer ([`Refit::Auto`]).
+    pub fn learn(
+        &mut self,
+        object: usize,
+        sample: ShapingSample,
+        quality: f64,
+    ) -> Result<Inserted, ShapingError> {
+        let lib = self.lib_mut(object)?;
+        let inserted = lib
+            .insert(sample, quality)
+            .map_err(|source| ShapingError::Sample {
+                object: lib.object.clone(),
+                source,
+            })?;
+        self.submit_build(object, Refit::Auto)?;
+        Ok(inserted)
     }
 
     /// Drops sample `index` (an index past the end changes nothing) and rebuilds.
     pub fn delete_sample(&mut self, object: usize, index: usize) -> Result<(), ShapingError> {
-        let set = self.set_mut(object)?;
-        if index < set.samples.len() {
-            set.samples.remove(index);
-        }
+        self.lib_mut(object)?.remove(index);
         self.rebuild(object)
     }
 
+    /// The panel's single-σ hyperparameters, for every target.
     pub fn set_hyper(&mut self, object: usize, hyper: Hyper) -> Result<(), ShapingError> {
-        self.set_mut(object)?.hyper = hyper;
+        self.lib_mut(object)?.hyper = TargetHyper::shared(&hyper);
         self.rebuild(object)
     }
 
-    /// Starts a hyperparameter fit of the object's set on the trainer.
+    /// Starts a per-target hyperparameter fit of the object's library on the trainer (its
+    /// rebuild follows in the same job).
     pub fn fit(&mut self, object: usize) -> Result<(), ShapingError> {
-        let set = self.set(object)?;
-        if set.samples.len() < 2 {
+        let lib = self.library(object)?;
+        if lib.len() < 2 {
             return Err(ShapingError::TooFewToFit {
-                object: set.object.clone(),
+                object: lib.object.clone(),
             });
         }
-        let set = Box::new(set.clone());
-        self.trainer.submit(TrainJob::Fit { object, set })?;
-        self.fits += 1;
-        Ok(())
+        self.submit_build(object, Refit::Force)
     }
 
-    /// Replaces the object's set with one loaded from `path`, which must be for a hand of
-    /// `fingers` fingers, and rebuilds.
+    /// Replaces the object's library with one loaded from `path` (a plain sample set),
+    /// which must be for a hand of `fingers` fingers, and rebuilds.
     pub fn replace(
         &mut self,
         object: usize,
@@ -325,26 +426,41 @@ impl Shaping {
         fingers: usize,
         path: PathBuf,
     ) -> Result<(), ShapingError> {
-        if set.prior.n != fingers {
+        self.replace_library(object, SampleLibrary::from_set(&set, None, &[]), fingers, path)
+    }
+
+    /// [`Self::replace`] with a whole library (its qualities, ages and per-target fit kept).
+    pub fn replace_library(
+        &mut self,
+        object: usize,
+        library: SampleLibrary,
+        fingers: usize,
+        path: PathBuf,
+    ) -> Result<(), ShapingError> {
+        if library.prior.n != fingers {
             return Err(ShapingError::FingerCount {
                 path,
-                file: set.prior.n,
+                file: library.prior.n,
                 hand: fingers,
             });
         }
-        *self.set_mut(object)? = set;
+        *self.lib_mut(object)? = library;
         self.rebuild(object)
     }
 
     /// A build or fit still running.
     pub fn busy(&self) -> bool {
-        self.fits > 0 || self.wanted != self.delivered
+        self.wanted != self.delivered || !self.pending.is_empty()
     }
 
     /// The next thing the trainer finished (never blocks). Stale builds are skipped.
     pub fn poll(&mut self) -> Option<Result<ShapingEvent, ShapingError>> {
+        if let Some(e) = self.pending.pop_front() {
+            return Some(e);
+        }
         while let Some(r) = self.trainer.try_result() {
-            if let Some(e) = self.accept(r) {
+            self.accept(r);
+            if let Some(e) = self.pending.pop_front() {
                 return Some(e);
             }
         }
@@ -353,56 +469,63 @@ impl Shaping {
 
     /// Like [`Self::poll`], waiting up to `timeout` (tests, teardown).
     pub fn wait(&mut self, timeout: Duration) -> Option<Result<ShapingEvent, ShapingError>> {
+        if let Some(e) = self.pending.pop_front() {
+            return Some(e);
+        }
         let until = std::time::Instant::now() + timeout;
         loop {
             let left = until.saturating_duration_since(std::time::Instant::now());
             let r = self.trainer.wait_result(left)?;
-            if let Some(e) = self.accept(r) {
+            self.accept(r);
+            if let Some(e) = self.pending.pop_front() {
                 return Some(e);
             }
         }
     }
 
-    fn accept(&mut self, r: TrainResult) -> Option<Result<ShapingEvent, ShapingError>> {
+    fn accept(&mut self, r: TrainResult) {
         match r {
             TrainResult::Built {
                 object,
                 generation,
                 name,
                 model,
+                fitted,
+                forced,
             } => {
+                // Fitted values hold for the library whether or not a newer build exists.
+                match fitted {
+                    Some(Ok(h)) => {
+                        self.libs[object].hyper = h;
+                        if forced {
+                            self.pending.push_back(Ok(ShapingEvent::Hyper {
+                                object,
+                                hyper: h.reference(),
+                            }));
+                        }
+                    }
+                    Some(Err(source)) if forced => {
+                        self.pending.push_back(Err(ShapingError::Fit {
+                            object: name.clone(),
+                            source,
+                        }));
+                    }
+                    _ => {}
+                }
                 if generation < self.wanted[object] {
-                    return None;
+                    return;
                 }
                 self.delivered[object] = generation;
-                Some(match model {
+                self.pending.push_back(match model {
                     Ok(model) => Ok(ShapingEvent::Model { object, model }),
                     Err(source) => Err(ShapingError::Build {
                         object: name,
                         source,
                     }),
-                })
+                });
             }
-            TrainResult::Fitted {
-                object,
-                name,
-                hyper,
-            } => {
-                self.fits -= 1;
-                Some(match hyper {
-                    Ok(hyper) => {
-                        self.sets[object].hyper = hyper;
-                        match self.rebuild(object) {
-                            Ok(()) => Ok(ShapingEvent::Hyper { object, hyper }),
-                            Err(e) => Err(e),
-                        }
-                    }
-                    Err(source) => Err(ShapingError::Fit {
-                        object: name,
-                        source,
-                    }),
-                })
-            }
+            // Only a [`FitJob`]'s trainer runs single-σ fits.
+            TrainResult::Fitted { .. } => {}
         }
     }
 }

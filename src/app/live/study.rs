@@ -34,7 +34,8 @@ use crate::rt::tick::Tick;
 use crate::sim::World;
 use crate::study::metrics::{self, TrialContext};
 use crate::study::participant::{Participant, ParticipantParams};
-use crate::study::protocol::{Outcome, Protocol, Session, StudyTask};
+use crate::grasp::adapt::{Learner, SampleLibrary};
+use crate::study::protocol::{Condition, Outcome, Protocol, Session, StudyTask, TrialSpec};
 use crate::study::report::{self, META_FILE, Report, StudyMeta, TRIALS_FILE};
 use crate::study::trial::{TrialRow, write_csv};
 use crate::take::format::Take;
@@ -98,9 +99,19 @@ pub struct LiveStudy {
     simulated: bool,
     rate_hz: f64,
     realtime_priority: bool,
-    /// Task 4 with the simulated participant: the model of `run --samples FILE`'s object,
-    /// which shapes its adaptive trials (as `study run --samples`).
+    /// Task 4: per object, the model that shapes its adaptive trials (and, while learning,
+    /// its training grasps): from `run --samples FILE` (as `study run --samples`), or
+    /// learnt from the practice block.
     models: BTreeMap<String, crate::grasp::adapt::Gpr>,
+    /// Task 4 without `--samples`: per object, the learner its training grasps (block 0)
+    /// teach through the sample gate, as `study run` does; frozen at the first test trial.
+    learners: BTreeMap<String, Learner>,
+    /// Set at the first test trial: nothing is learnt after it.
+    frozen: bool,
+    /// Task 4: per training attempt, (object, whether its grasp gave a sample).
+    trained: Vec<(String, bool)>,
+    /// Task 4: per adaptive test attempt, (trial id, samples in the model that shaped it).
+    test_models: Vec<(String, usize)>,
     /// The report, once the last trial is done.
     pub report: Option<Report>,
 }
@@ -144,7 +155,14 @@ impl LiveStudy {
             contexts.insert(o.clone(), ctx);
         }
         let mut models = BTreeMap::new();
-        if let (StudyTask::Adapt, true, Some(path)) = (setup.task, simulated, samples) {
+        let mut learners = BTreeMap::new();
+        if let (StudyTask::Adapt, None) = (setup.task, samples) {
+            for (name, ctx) in &contexts {
+                let lib = SampleLibrary::new(name.clone(), hand.name(), scene.task.shape_for(hand));
+                learners.insert(name.clone(), Learner::new(lib, ctx.target)?);
+            }
+        }
+        if let (StudyTask::Adapt, Some(path)) = (setup.task, samples) {
             let lib = crate::grasp::adapt::SampleLibrary::load(path)?;
             if let Some(ctx) = contexts.get(&lib.object) {
                 let name = lib.object.clone();
@@ -167,6 +185,10 @@ impl LiveStudy {
             rate_hz,
             realtime_priority,
             models,
+            learners,
+            frozen: false,
+            trained: Vec::new(),
+            test_models: Vec::new(),
             report: None,
         })
     }
@@ -178,6 +200,83 @@ impl LiveStudy {
     /// The rows written so far (one per ended attempt).
     pub fn rows(&self) -> &[TrialRow] {
         &self.rows
+    }
+
+    /// Task 4: samples in the library object `object`'s training grasps taught (None: not
+    /// learning, e.g. with `--samples`).
+    pub fn learned_samples(&self, object: &str) -> Option<usize> {
+        self.learners.get(object).map(|l| l.library.len())
+    }
+
+    /// Task 4: per adaptive test attempt, its trial id and the samples in the model that
+    /// shaped it (0: none, θ_d).
+    pub fn test_models(&self) -> &[(String, usize)] {
+        &self.test_models
+    }
+
+    /// The model that shapes an attempt at `spec`: adaptive trials, and training grasps
+    /// while learning (each shaped by the grasps before it, §8, as in `study run`).
+    fn model_for(&self, spec: &TrialSpec) -> Option<&crate::grasp::adapt::Gpr> {
+        let learning = spec.condition == Condition::Training && !self.frozen;
+        (spec.condition.adaptive() || learning)
+            .then(|| self.models.get(&spec.object))
+            .flatten()
+    }
+
+    /// After a Task 4 training attempt: its take's ticks go through the learner (gate →
+    /// balance → onset → library → refit → model), and the next grasps use the new model.
+    /// O(m³) with m ≤ the practice block's grasps, at a trial boundary on the frame thread.
+    fn learn(&mut self, object: &str, frames: &[crate::record::TickRecord]) -> Result<(), StudyError> {
+        let Some(learner) = self.learners.get_mut(object) else {
+            return Ok(());
+        };
+        let got = learner.learn(frames)?.is_some();
+        self.trained.push((object.to_string(), got));
+        match learner.model() {
+            Some(m) => {
+                self.models.insert(object.to_string(), m);
+            }
+            None => {
+                self.models.remove(object);
+            }
+        }
+        Ok(())
+    }
+
+    /// study.json's `adaptation` note for Task 4 (what `report.md` prints), and the learnt
+    /// libraries written to `DIR/samples-<object>.json`.
+    fn adaptation_note(&self) -> Result<Option<String>, StudyError> {
+        if self.setup.task != StudyTask::Adapt {
+            return Ok(None);
+        }
+        let mut notes = Vec::new();
+        for (object, learner) in &self.learners {
+            let grasps = self.trained.iter().filter(|(o, _)| o == object).count();
+            let sampled = self.trained.iter().filter(|(o, g)| o == object && *g).count();
+            let path = self.setup.out.join(format!("samples-{object}.json"));
+            learner.library.save(&path)?;
+            notes.push(format!(
+                "{} samples of `{object}` learnt live from {sampled} of {grasps} training grasps (block 0, the `training` rows of trials.csv) → {}",
+                learner.library.len(),
+                path.display()
+            ));
+        }
+        if self.learners.is_empty() {
+            notes.push("the model came from --samples; no grasp of this session was learnt from".into());
+        }
+        let sizes: Vec<String> = self
+            .test_models
+            .iter()
+            .map(|(_, m)| m.to_string())
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        notes.push(format!(
+            "the model was frozen before the first test trial; no test trial was learnt from (held out); {} adaptive test attempts ran on a model of {} samples",
+            self.test_models.len(),
+            if sizes.is_empty() { "0".to_string() } else { sizes.join("/") }
+        ));
+        Ok(Some(notes.join("; ")))
     }
 
     pub fn finished(&self) -> bool {
@@ -291,6 +390,7 @@ impl LiveSession {
         };
         let spec = spec.clone();
         let task = s.setup.task;
+        let model = s.model_for(&spec).cloned();
         let base = s.contexts[&spec.object].clone();
         let scene = study::scene_for(&self.scene, task, &spec.object);
         let (tick, ctx): (Tick<World>, TrialContext) = if s.simulated {
@@ -300,10 +400,7 @@ impl LiveSession {
                 self.hand,
                 task,
                 &s.person,
-                spec.condition
-                    .adaptive()
-                    .then(|| s.models.get(&spec.object))
-                    .flatten(),
+                model.as_ref(),
                 &base,
                 &spec,
                 attempt,
@@ -315,7 +412,13 @@ impl LiveSession {
             tick.pipeline.reset();
             tick.config.haptics = spec.condition.haptics();
             if task == StudyTask::Adapt {
-                tick.pipeline.set_adaptation(spec.condition.adaptive());
+                // The person's hand as the simulated one's: shaped by the model in adaptive
+                // trials and in learning training grasps, θ_d otherwise.
+                tick.pipeline.set_adaptation(model.is_some());
+                if model.is_some() || spec.condition == Condition::Training {
+                    // The model it replaces is dropped here, off the loop.
+                    drop(tick.pipeline.set_model(base.target, model.clone()));
+                }
             }
             (tick, base)
         };
@@ -356,6 +459,13 @@ impl LiveSession {
         self.recording.start_at(path)?;
         self.model.recording = true;
         if let Some(s) = &mut self.study {
+            if task == StudyTask::Adapt && spec.condition != Condition::Training {
+                s.frozen = true;
+                if spec.condition.adaptive() {
+                    s.test_models
+                        .push((spec.id(), model.as_ref().map_or(0, |m| m.len())));
+                }
+            }
             s.state = State::Running {
                 take,
                 ctx: Box::new(ctx),
@@ -390,8 +500,20 @@ impl LiveSession {
             return Ok(());
         }
         let path = s.setup.out.join(&take);
+        let learn = s
+            .session
+            .current()
+            .filter(|(spec, _)| spec.condition == Condition::Training && !s.frozen)
+            .map(|(spec, _)| spec.object.clone());
         let (outcome, metrics) = match (finished, Take::open(&path)) {
-            (true, Ok(t)) => metrics::evaluate(&t.frames, &ctx),
+            (true, Ok(t)) => {
+                let (outcome, metrics) = metrics::evaluate(&t.frames, &ctx);
+                // A training grasp teaches only when it succeeded (as in `study run`).
+                if let Some(object) = learn.filter(|_| outcome.is_ok()) {
+                    s.learn(&object, &t.frames)?;
+                }
+                (outcome, metrics)
+            }
             (_, Err(e)) => (
                 Outcome::Failed(format!("take not readable: {e}")),
                 Default::default(),
@@ -428,7 +550,7 @@ impl LiveSession {
                 log_rate_hz: s.rate_hz,
                 protocol: s.session.protocol.clone(),
                 contexts: s.contexts.clone(),
-                adaptation: None,
+                adaptation: s.adaptation_note()?,
             };
             let meta_path = out.join(META_FILE);
             let json = serde_json::to_string_pretty(&meta).map_err(|e| io(&meta_path, e))?;

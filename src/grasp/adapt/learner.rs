@@ -5,9 +5,28 @@
 
 use super::{
     AdaptError, BalanceParams, GateParams, GatedSample, Gpr, Inserted, OnsetParams, SampleLibrary,
-    TargetHyper, balanced, best_sample, onset_balanced, onset_gaps,
+    ShapingSample, TargetHyper, balanced, best_sample, onset_balanced, onset_gaps,
 };
 use crate::types::TickRecord;
+
+/// A gated grasp's sample with the learner's two corrections: φ toward balanced forces
+/// ([`balanced`]) and ρ toward a together contact onset from the closing in `closing`
+/// ([`onset_gaps`]: the ticks from the first touch of `object` on; without a whole closing
+/// there, ρ stays the hold's). What [`Learner::learn`] inserts, and what the live session's
+/// continuous self-sampling (`app::live::self_sampling`) inserts per grasp.
+pub fn corrected(
+    g: &GatedSample,
+    closing: &[TickRecord],
+    object: usize,
+    balance: &BalanceParams,
+    onset: &OnsetParams,
+) -> ShapingSample {
+    let s = balanced(g, balance);
+    match onset_gaps(closing, object, onset) {
+        Some((at_touch, gaps)) => onset_balanced(&s, &at_touch, &gaps, onset),
+        None => s,
+    }
+}
 
 /// What one trial taught the library.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -63,11 +82,7 @@ impl Learner {
             return Ok(None);
         };
         let sample = if self.correct {
-            let s = balanced(&g, &self.balance);
-            match onset_gaps(records, self.object, &self.onset) {
-                Some((at_touch, gaps)) => onset_balanced(&s, &at_touch, &gaps, &self.onset),
-                None => s,
-            }
+            corrected(&g, records, self.object, &self.balance, &self.onset)
         } else {
             g.sample
         };

@@ -249,6 +249,17 @@ impl SampleLibrary {
         self.entries.len()
     }
 
+    /// Drops entry `index` (an animator's delete); an index past the end changes nothing.
+    /// Returns whether one was dropped.
+    pub fn remove(&mut self, index: usize) -> bool {
+        if index < self.entries.len() {
+            self.entries.remove(index);
+            true
+        } else {
+            false
+        }
+    }
+
     /// Refits the per-target hyperparameters by maximum likelihood when there are at least
     /// `fit_from` samples (else keeps them). Returns whether they changed.
     pub fn refit(&mut self) -> Result<bool, AdaptError> {
