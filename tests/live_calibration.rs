@@ -27,8 +27,8 @@ fn options(dir: &std::path::Path, calibration: Option<PathBuf>) -> LiveOptions {
         workspace_scale: None,
         samples: None,
         study: None,
+        self_sampling: true,
     }
-    self_sampling: true,
 }
 
 #[test]

@@ -68,12 +68,22 @@ fn pump_until(
 fn a_live_grasp_teaches_the_library_through_the_gate_and_the_model_grows() {
     let opts = options("lift");
     let mut s = LiveSession::start(&opts).expect("the live session starts");
-    let k = s.scene.index_of("hourglass").expect("the scene's hourglass");
-    assert!(s.model.adaptation, "self-sampling starts with adaptation on");
+    let k = s
+        .scene
+        .index_of("hourglass")
+        .expect("the scene's hourglass");
+    assert!(
+        s.model.adaptation,
+        "self-sampling starts with adaptation on"
+    );
     assert_eq!(s.model_len(k), 0);
     assert_eq!(s.library(k).unwrap().len(), 0);
     let watched: Vec<usize> = s.self_sampling().unwrap().objects().collect();
-    assert_eq!(watched, vec![k], "the movable hourglass only, not the table");
+    assert_eq!(
+        watched,
+        vec![k],
+        "the movable hourglass only, not the table"
+    );
     // (time, object position) of every pumped frame, to check the accepted stretch.
     let mut track: Vec<(f64, glam::DVec3)> = Vec::new();
     pump_until(
@@ -109,7 +119,10 @@ fn a_live_grasp_teaches_the_library_through_the_gate_and_the_model_grows() {
     assert!(inside.len() >= 5, "{} frames in the stretch", inside.len());
     let moved = inside.last().unwrap().1.distance(inside[0].1);
     let speed = moved / (inside.last().unwrap().0 - inside[0].0);
-    assert!(speed < 0.003, "object speed {speed} m/s in the accepted stretch");
+    assert!(
+        speed < 0.003,
+        "object speed {speed} m/s in the accepted stretch"
+    );
     assert!(g.gated.quality > 0.0 && g.gated.quality <= 1.0);
     // The library and the loop's model grew by that sample; the panel lists it.
     assert_eq!(s.learned(k), 1);
@@ -164,7 +177,10 @@ fn live_task_4_learns_from_its_practice_block_and_tests_on_that_frozen_model() {
         seed: 1,
     }));
     let mut s = LiveSession::start(&opts).expect("the live study starts");
-    assert!(s.self_sampling().is_none(), "a study learns from its practice block only");
+    assert!(
+        s.self_sampling().is_none(),
+        "a study learns from its practice block only"
+    );
     pump_until(
         &mut s,
         "the protocol's end",
@@ -194,9 +210,15 @@ fn live_task_4_learns_from_its_practice_block_and_tests_on_that_frozen_model() {
         .iter()
         .filter(|r| r.condition == Condition::Training && r.outcome.is_ok())
         .count();
-    assert!(training >= learnt, "{training} training grasps, {learnt} samples");
+    assert!(
+        training >= learnt,
+        "{training} training grasps, {learnt} samples"
+    );
     assert!(rows.iter().any(|r| r.condition == Condition::Adaptive));
-    assert!(note.contains(&format!("{learnt} samples of `hourglass` learnt live")), "{note}");
+    assert!(
+        note.contains(&format!("{learnt} samples of `hourglass` learnt live")),
+        "{note}"
+    );
     assert!(note.contains("no test trial was learnt from"), "{note}");
     let lib = SampleLibrary::load(out.join("samples-hourglass.json")).unwrap();
     assert_eq!(lib.len(), learnt);

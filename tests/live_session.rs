@@ -26,8 +26,8 @@ fn options(tag: &str) -> LiveOptions {
         workspace_scale: None,
         samples: None,
         study: None,
+        self_sampling: true,
     }
-    self_sampling: true,
 }
 
 const VIEW: ViewBasis = ViewBasis {

@@ -260,7 +260,7 @@ impl LiveSession {
             tick.physics.assets().clone(),
             tick.pipeline.config().proxy.radius,
         );
-        let sets = tick
+        let sets: Vec<SampleSet> = tick
             .physics
             .objects()
             .iter()
@@ -272,7 +272,7 @@ impl LiveSession {
         };
         let mut libs: Vec<SampleLibrary> = sets
             .iter()
-            .map(|s: &SampleSet| SampleLibrary::from_set(s, None, &[]))
+            .map(|s| SampleLibrary::from_set(s, None, &[]))
             .collect();
         let mut preloaded = None;
         if let Some(path) = &opts.samples {

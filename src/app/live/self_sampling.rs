@@ -155,7 +155,10 @@ impl SelfSampler {
         let mut t = w.tally;
         t.rejected = add(
             w.rejected_before,
-            w.gate.as_ref().map(SampleGate::rejections).unwrap_or_default(),
+            w.gate
+                .as_ref()
+                .map(SampleGate::rejections)
+                .unwrap_or_default(),
         );
         Some(t)
     }

@@ -164,12 +164,7 @@ impl Drop for Trainer {
 /// One build: refit (as asked), then the model of the library with the hyperparameters
 /// it ends with. An automatic refit that fails keeps the previous values (as the offline
 /// learner does); a forced one reports its error.
-fn build(
-    object: usize,
-    generation: u64,
-    library: &SampleLibrary,
-    refit: Refit,
-) -> TrainResult {
+fn build(object: usize, generation: u64, library: &SampleLibrary, refit: Refit) -> TrainResult {
     let mut lib = library.clone();
     let fitted = match refit {
         Refit::No => None,
@@ -426,7 +421,12 @@ impl Shaping {
         fingers: usize,
         path: PathBuf,
     ) -> Result<(), ShapingError> {
-        self.replace_library(object, SampleLibrary::from_set(&set, None, &[]), fingers, path)
+        self.replace_library(
+            object,
+            SampleLibrary::from_set(&set, None, &[]),
+            fingers,
+            path,
+        )
     }
 
     /// [`Self::replace`] with a whole library (its qualities, ages and per-target fit kept).

@@ -29,12 +29,12 @@ use super::recording::Recording;
 use super::{FINISH_TIMEOUT, LiveError, LiveSession};
 use crate::app::demo::take_header;
 use crate::app::study::{self, StudyError};
+use crate::grasp::adapt::{Learner, SampleLibrary};
 use crate::rt::runner::{self, RtConfig};
 use crate::rt::tick::Tick;
 use crate::sim::World;
 use crate::study::metrics::{self, TrialContext};
 use crate::study::participant::{Participant, ParticipantParams};
-use crate::grasp::adapt::{Learner, SampleLibrary};
 use crate::study::protocol::{Condition, Outcome, Protocol, Session, StudyTask, TrialSpec};
 use crate::study::report::{self, META_FILE, Report, StudyMeta, TRIALS_FILE};
 use crate::study::trial::{TrialRow, write_csv};
@@ -226,7 +226,11 @@ impl LiveStudy {
     /// After a Task 4 training attempt: its take's ticks go through the learner (gate →
     /// balance → onset → library → refit → model), and the next grasps use the new model.
     /// O(m³) with m ≤ the practice block's grasps, at a trial boundary on the frame thread.
-    fn learn(&mut self, object: &str, frames: &[crate::record::TickRecord]) -> Result<(), StudyError> {
+    fn learn(
+        &mut self,
+        object: &str,
+        frames: &[crate::record::TickRecord],
+    ) -> Result<(), StudyError> {
         let Some(learner) = self.learners.get_mut(object) else {
             return Ok(());
         };
@@ -252,7 +256,11 @@ impl LiveStudy {
         let mut notes = Vec::new();
         for (object, learner) in &self.learners {
             let grasps = self.trained.iter().filter(|(o, _)| o == object).count();
-            let sampled = self.trained.iter().filter(|(o, g)| o == object && *g).count();
+            let sampled = self
+                .trained
+                .iter()
+                .filter(|(o, g)| o == object && *g)
+                .count();
             let path = self.setup.out.join(format!("samples-{object}.json"));
             learner.library.save(&path)?;
             notes.push(format!(
@@ -262,7 +270,9 @@ impl LiveStudy {
             ));
         }
         if self.learners.is_empty() {
-            notes.push("the model came from --samples; no grasp of this session was learnt from".into());
+            notes.push(
+                "the model came from --samples; no grasp of this session was learnt from".into(),
+            );
         }
         let sizes: Vec<String> = self
             .test_models
