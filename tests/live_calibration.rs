@@ -27,6 +27,7 @@ fn options(dir: &std::path::Path, calibration: Option<PathBuf>) -> LiveOptions {
         workspace_scale: None,
         samples: None,
         study: None,
+        self_sampling: true,
     }
 }
 

@@ -26,6 +26,7 @@ fn options(tag: &str) -> LiveOptions {
         workspace_scale: None,
         samples: None,
         study: None,
+        self_sampling: true,
     }
 }
 
