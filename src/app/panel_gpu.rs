@@ -4,6 +4,9 @@
 
 use crate::gpu::{GpuContext, vk};
 
+/// The headset quad's background behind the panel: dark, nearly opaque.
+pub const QUAD_CLEAR: [f32; 4] = [0.08, 0.08, 0.09, 0.92];
+
 pub type PanelRenderer =
     egui_ash_renderer::Renderer<egui_ash_renderer::allocator::DefaultAllocator>;
 
@@ -47,4 +50,27 @@ pub fn upload_textures(
         }
     }
     Ok(delta.free.drain().collect())
+}
+
+/// Records the panel's drawing into `view` (`extent`, in COLOR_ATTACHMENT_OPTIMAL), cleared
+/// to `clear` first: the headset's quad layer, and the tests that read the panel back, so
+/// what they check is what the headset shows.
+#[allow(clippy::too_many_arguments)]
+pub fn record_panel(
+    renderer: &mut PanelRenderer,
+    ctx: &GpuContext,
+    cmd: vk::CommandBuffer,
+    view: vk::ImageView,
+    extent: vk::Extent2D,
+    clear: [f32; 4],
+    pixels_per_point: f32,
+    primitives: &[egui::ClippedPrimitive],
+) -> Result<(), String> {
+    crate::gpu::recorder::Recorder::new(ctx, cmd).begin_rendering_cleared(extent, view, clear);
+    let drawn = renderer
+        .cmd_draw(cmd, extent, pixels_per_point, primitives)
+        .map_err(|e| e.to_string());
+    // Closed either way, so a failed draw leaves the command buffer consistent.
+    crate::gpu::recorder::Recorder::new(ctx, cmd).end_rendering();
+    drawn
 }

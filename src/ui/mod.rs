@@ -15,7 +15,7 @@ pub mod panel;
 pub mod plot;
 
 pub use model::{
-    CompareView, DisplayMode, LoopStatus, Overlays, ReplayState, SampleRow, StudyView, UiAction,
-    UiModel,
+    CompareView, DisplayMode, LoopStatus, Overlays, PlotPixels, ReplayState, SampleRow, StudyPlot,
+    StudyView, UiAction, UiModel,
 };
 pub use panel::panel;

@@ -2,6 +2,8 @@
 
 use std::collections::VecDeque;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::grasp::adapt::Hyper;
 use crate::grasp::shape::Morphology;
@@ -147,6 +149,90 @@ pub struct UiModel {
     pub widget_rects: Vec<(String, [f32; 4])>,
     /// The "Study" section (issue 11), when a study protocol or a study's results are open.
     pub study: Option<StudyView>,
+    /// The report's figures (`DIR/plots/*.png`) shown under a study's results, decoded
+    /// once when the study was opened.
+    pub study_plots: Vec<StudyPlot>,
+    /// Which of [`Self::study_plots`] the panel shows (the picker's tab).
+    pub study_plot: usize,
+}
+
+/// One of a study report's figures as the panel shows it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StudyPlot {
+    /// The file's name in `DIR/plots` ("grip_force.png").
+    pub name: String,
+    /// Its pixels, or why it cannot be shown (one line naming the file and the fix).
+    pub image: Result<PlotPixels, String>,
+}
+
+/// A decoded figure and copies of it at half, quarter, … size (2×2 area averages): the
+/// panel draws the smallest copy at least as wide as the pixels it covers, so a 900-pixel
+/// figure shrunk into a 340-point column stays legible. The painter samples linearly
+/// without mipmaps, and a single full-size texture would alias its text and thin lines.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlotPixels {
+    /// Unique per decoded figure: names its textures in the egui context, so a figure is
+    /// uploaded once and a re-decoded one is never confused with an older copy.
+    pub key: u64,
+    /// Full size first, each next one half as wide and high.
+    pub levels: Vec<Arc<egui::ColorImage>>,
+}
+
+impl PlotPixels {
+    /// Levels stop once a copy would be narrower than this (a panel is never that small).
+    const MIN_WIDTH: usize = 160;
+
+    pub fn new(image: egui::ColorImage) -> Self {
+        static NEXT: AtomicU64 = AtomicU64::new(1);
+        let mut levels = vec![Arc::new(image)];
+        while let Some(last) = levels.last()
+            && last.width() / 2 >= Self::MIN_WIDTH
+            && last.height() >= 2
+        {
+            let half = halve(last);
+            levels.push(Arc::new(half));
+        }
+        Self {
+            key: NEXT.fetch_add(1, Ordering::Relaxed),
+            levels,
+        }
+    }
+
+    /// Width × height of the full-size figure, pixels.
+    pub fn size(&self) -> [usize; 2] {
+        self.levels[0].size
+    }
+
+    /// The level to draw `width_px` pixels wide: the smallest at least that wide (the full
+    /// size when the figure is shown larger than it is).
+    pub fn level_for(&self, width_px: f32) -> usize {
+        self.levels
+            .iter()
+            .rposition(|l| l.width() as f32 >= width_px)
+            .unwrap_or(0)
+    }
+}
+
+/// Half the width and height (rounded down), each pixel the mean of a 2×2 block of
+/// premultiplied colour.
+fn halve(img: &egui::ColorImage) -> egui::ColorImage {
+    let [w, h] = img.size;
+    let (hw, hh) = (w / 2, h / 2);
+    let mut pixels = Vec::with_capacity(hw * hh);
+    for y in 0..hh {
+        for x in 0..hw {
+            let mut sum = [0u32; 4];
+            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                let p = img.pixels[(2 * y + dy) * w + 2 * x + dx].to_array();
+                for (s, v) in sum.iter_mut().zip(p) {
+                    *s += u32::from(v);
+                }
+            }
+            let [r, g, b, a] = sum.map(|s| ((s + 2) / 4) as u8);
+            pixels.push(egui::Color32::from_rgba_premultiplied(r, g, b, a));
+        }
+    }
+    egui::ColorImage::new([hw, hh], pixels)
 }
 
 /// What the panel's "Study" section shows. Plain text made by the app: from a live protocol
@@ -195,6 +281,8 @@ impl UiModel {
             status: LoopStatus::default(),
             widget_rects: Vec::new(),
             study: None,
+            study_plots: Vec::new(),
+            study_plot: 0,
         }
     }
 

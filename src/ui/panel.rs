@@ -17,11 +17,19 @@ pub fn panel(ui: &mut Ui, model: &mut UiModel) -> Vec<UiAction> {
         study(ui, model, &mut actions);
         return actions;
     }
+    // A study's results come first: reviewing them is why the panel was opened with them,
+    // and in the headset scrolling past every slider to reach the figures is a chore.
+    let results = matches!(model.study, Some(StudyView::Results { .. }));
+    if results {
+        study(ui, model, &mut actions);
+    }
     shaping(ui, model, &mut actions);
     adaptation(ui, model, &mut actions);
     samples(ui, model, &mut actions);
     takes(ui, model, &mut actions);
-    study(ui, model, &mut actions);
+    if !results {
+        study(ui, model, &mut actions);
+    }
     view(ui, model, &mut actions);
     status(ui, model);
     actions
@@ -322,12 +330,12 @@ fn study(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
                     ui.horizontal(|ui| {
                         let next = if *running { "End trial" } else { "Start trial" };
                         let r = ui.button(next);
-                        clicked.push((next, r.rect));
+                        clicked.push((next.to_string(), r.rect));
                         if r.clicked() {
                             actions.push(UiAction::StudyNext);
                         }
                         let r = ui.button("Redo trial");
-                        clicked.push(("Redo trial", r.rect));
+                        clicked.push(("Redo trial".to_string(), r.rect));
                         if r.clicked() {
                             actions.push(UiAction::StudyRedo);
                         }
@@ -343,6 +351,7 @@ fn study(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
                 for c in comparisons {
                     ui.label(c);
                 }
+                study_plots(ui, model, &mut clicked);
                 ui.separator();
                 ui.label(format!("{} trials", trials.len()));
                 egui::ScrollArea::vertical()
@@ -358,8 +367,94 @@ fn study(ui: &mut Ui, model: &mut UiModel, actions: &mut Vec<UiAction>) {
     for (label, r) in clicked {
         model
             .widget_rects
-            .push((label.to_string(), [r.min.x, r.min.y, r.max.x, r.max.y]));
+            .push((label, [r.min.x, r.min.y, r.max.x, r.max.y]));
     }
+}
+
+/// The report's figures: one tab per figure, the chosen one as wide as the panel (or at its
+/// own pixel size, scrolled), and a line per figure that could not be read.
+fn study_plots(ui: &mut Ui, model: &mut UiModel, rects: &mut Vec<(String, egui::Rect)>) {
+    if model.study_plots.is_empty() {
+        return;
+    }
+    ui.separator();
+    for p in &model.study_plots {
+        if let Err(why) = &p.image {
+            ui.colored_label(egui::Color32::from_rgb(240, 110, 90), why);
+        }
+    }
+    let shown: Vec<usize> = (0..model.study_plots.len())
+        .filter(|&k| model.study_plots[k].image.is_ok())
+        .collect();
+    if shown.is_empty() {
+        return;
+    }
+    if !shown.contains(&model.study_plot) {
+        model.study_plot = shown[0];
+    }
+    ui.horizontal_wrapped(|ui| {
+        for &k in &shown {
+            let name = &model.study_plots[k].name;
+            let label = name.strip_suffix(".png").unwrap_or(name).to_string();
+            let r = ui.selectable_label(model.study_plot == k, &label);
+            if r.clicked() {
+                model.study_plot = k;
+            }
+            rects.push((format!("plot {label}"), r.rect));
+        }
+    });
+    let full_size_id = ui.id().with("study-plot-full-size");
+    let mut full_size = ui.ctx().data(|d| d.get_temp::<bool>(full_size_id).unwrap_or(false));
+    let r = ui.checkbox(&mut full_size, "Plot at full size");
+    rects.push(("Plot at full size".to_string(), r.rect));
+    ui.ctx()
+        .data_mut(|d| d.insert_temp(full_size_id, full_size));
+
+    let plot = &model.study_plots[model.study_plot];
+    let Ok(pixels) = &plot.image else {
+        return;
+    };
+    let [w, h] = pixels.size();
+    let ppp = ui.ctx().pixels_per_point();
+    let size = if full_size {
+        egui::vec2(w as f32, h as f32) / ppp
+    } else {
+        let width = ui.available_width().max(120.0);
+        egui::vec2(width, width * h as f32 / w.max(1) as f32)
+    };
+    let level = pixels.level_for(size.x * ppp);
+    let texture = plot_texture(ui.ctx(), &plot.name, pixels, level);
+    let image = egui::Image::new((texture.id(), size)).fit_to_exact_size(size);
+    let r = if full_size {
+        egui::ScrollArea::horizontal()
+            .id_salt("study-plot-scroll")
+            .show(ui, |ui| ui.add(image))
+            .inner
+    } else {
+        ui.add(image)
+    };
+    rects.push(("study plot".to_string(), r.rect));
+}
+
+/// The texture of `level` of a decoded figure, uploaded on first use and kept in the egui
+/// context (its handle frees the texture when the context goes).
+fn plot_texture(
+    ctx: &egui::Context,
+    name: &str,
+    pixels: &super::model::PlotPixels,
+    level: usize,
+) -> egui::TextureHandle {
+    let id = egui::Id::new(("graspxr-study-plot", pixels.key, level));
+    if let Some(t) = ctx.data(|d| d.get_temp::<egui::TextureHandle>(id)) {
+        return t;
+    }
+    let t = ctx.load_texture(
+        format!("{name} (level {level})"),
+        egui::ImageData::from(pixels.levels[level].clone()),
+        egui::TextureOptions::LINEAR,
+    );
+    ctx.data_mut(|d| d.insert_temp(id, t.clone()));
+    t
 }
 
 fn status(ui: &mut Ui, model: &UiModel) {

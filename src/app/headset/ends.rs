@@ -13,7 +13,6 @@ use crate::app::frame_driver::{FrameEnds, FrameError, PanelDrawing};
 use crate::app::live::LiveSession;
 use crate::device::xr::{XrFeed, XrSample};
 use crate::gpu::commands::Frame;
-use crate::gpu::recorder::Recorder;
 use crate::gpu::{GpuContext, vk};
 use crate::math::Pose;
 use crate::render::{FrameDesc, Renderer, SceneBinding};
@@ -227,14 +226,17 @@ impl XrEnds {
             .record_with_depth(cmd, frame, &colour, depth.as_ref())?;
         let quad_view = gfx.quad.acquire()?.view();
         let extent = gfx.quad.extent;
-        {
-            let mut rec = Recorder::new(&gfx.ctx, cmd);
-            rec.begin_rendering_cleared(extent, quad_view, [0.08, 0.08, 0.09, 0.92]);
-        }
-        gfx.egui_renderer
-            .cmd_draw(cmd, extent, panel.pixels_per_point, &panel.primitives)
-            .map_err(|e| HeadsetError::Ui(e.to_string()))?;
-        Recorder::new(&gfx.ctx, cmd).end_rendering();
+        crate::app::panel_gpu::record_panel(
+            &mut gfx.egui_renderer,
+            &gfx.ctx,
+            cmd,
+            quad_view,
+            extent,
+            crate::app::panel_gpu::QUAD_CLEAR,
+            panel.pixels_per_point,
+            &panel.primitives,
+        )
+        .map_err(HeadsetError::Ui)?;
         gfx.cmds.end()?;
         gfx.cmds.submit_recorded(&gfx.ctx)?;
         gfx.eyes.release()?;

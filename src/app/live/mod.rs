@@ -27,6 +27,7 @@ pub mod files;
 pub mod loop_client;
 pub mod recording;
 pub mod review;
+pub mod review_plots;
 pub mod setup;
 pub mod shaping;
 pub mod study;
@@ -373,6 +374,7 @@ impl LiveSession {
                     why: one_line(&e.to_string()),
                 })?;
                 self.model.study = Some(view);
+                self.model.study_plots = review_plots::load_study_plots(dir);
             }
             None => {}
         }
