@@ -6,7 +6,7 @@
 
 mod render_common;
 use egui_kittest::Harness;
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 use graspxr::app::live::review_plots::load_study_plots;
 use graspxr::app::panel_gpu::{QUAD_CLEAR, panel_renderer, record_panel, upload_textures};
 use graspxr::gpu::commands::{Frame, create_pool, destroy_pool, image_barrier};
@@ -103,15 +103,19 @@ fn render_panel(
                 });
             });
         });
-        let primitives = egui_ctx.tessellate(
-            std::mem::take(&mut output.shapes),
-            output.pixels_per_point,
-        );
+        let primitives =
+            egui_ctx.tessellate(std::mem::take(&mut output.shapes), output.pixels_per_point);
         frame.wait().unwrap();
         for id in to_free.drain(..) {
             renderer.free_texture(id).unwrap();
         }
-        uploaded.extend(output.textures_delta.set.iter().map(|(_, d)| d.image.size()));
+        uploaded.extend(
+            output
+                .textures_delta
+                .set
+                .iter()
+                .flat_map(|(_, ds)| ds.iter().map(|d| d.image.size())),
+        );
         to_free = upload_textures(&mut renderer, ctx, pool, &mut output.textures_delta).unwrap();
         let cmd = frame.begin().unwrap();
         let t = target.target();
@@ -207,13 +211,19 @@ fn check_figure(px: &[u8], (w, h): (u32, u32), r: [f32; 4], what: &str) {
     );
     // Drawn as wide as the panel and with the figure's aspect (2:1).
     let (fw, fh) = (x1 - x0, y1 - y0);
-    assert!(fw > 0.8 * w as f32, "{what}: figure {fw} px wide in a {w} px panel");
+    assert!(
+        fw > 0.8 * w as f32,
+        "{what}: figure {fw} px wide in a {w} px panel"
+    );
     assert!((fw / fh - 2.0).abs() < 0.02, "{what}: aspect {}", fw / fh);
     // The left two thirds magenta, the right third green (a 3-pixel margin at the edges
     // and at the boundary for the linear filter).
     let split = x0 + fw * 2.0 / 3.0;
     let m = fraction(px, w, (x0 + 3.0, y0 + 3.0, split - 3.0, y1 - 3.0), MAGENTA);
     let g = fraction(px, w, (split + 3.0, y0 + 3.0, x1 - 3.0, y1 - 3.0), GREEN);
+    eprintln!(
+        "{what}: figure {fw:.0}×{fh:.0} px at ({x0:.0}, {y0:.0}); magenta {m:.4}, green {g:.4}"
+    );
     assert!(m > 0.99, "{what}: {:.3} of the left part magenta", m);
     assert!(g > 0.99, "{what}: {:.3} of the right part green", g);
     // Nowhere else: the figure's colours outside its rectangle are under 0.1 % of the rest.
@@ -290,14 +300,18 @@ fn a_corrupt_figure_is_one_line_naming_it_and_the_others_still_show() {
         );
     h.run();
     let msg = h.get_by_label_contains("broken.png");
-    let text = msg.label().unwrap_or_default();
+    let node = msg.accesskit_node();
+    let text = node.label().or(node.value()).unwrap_or_default();
     assert!(
         !text.contains('\n') && text.contains("graspxr study report"),
         "{text}"
     );
     // The good figure keeps its tab and is drawn.
     h.get_by_label("blocks");
-    assert!(h.query_by_label("broken").is_none(), "a tab for the corrupt figure");
+    assert!(
+        h.query_by_label("broken").is_none(),
+        "a tab for the corrupt figure"
+    );
     assert!(h.state().widget_rect("study plot").is_some());
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -333,10 +347,17 @@ fn each_figure_has_a_tab_and_a_click_shows_it() {
             model(&dir),
         );
     h.run();
-    assert_eq!(h.state().study_plot, 0, "the first figure (by name) is shown first");
+    assert_eq!(
+        h.state().study_plot,
+        0,
+        "the first figure (by name) is shown first"
+    );
     h.get_by_label("second").click();
     h.run();
-    assert_eq!(h.state().study_plots[h.state().study_plot].name, "second.png");
+    assert_eq!(
+        h.state().study_plots[h.state().study_plot].name,
+        "second.png"
+    );
     assert!(h.state().widget_rect("plot blocks").is_some());
     assert!(h.state().widget_rect("study plot").is_some());
     let _ = std::fs::remove_dir_all(&dir);

@@ -404,7 +404,9 @@ fn study_plots(ui: &mut Ui, model: &mut UiModel, rects: &mut Vec<(String, egui::
         }
     });
     let full_size_id = ui.id().with("study-plot-full-size");
-    let mut full_size = ui.ctx().data(|d| d.get_temp::<bool>(full_size_id).unwrap_or(false));
+    let mut full_size = ui
+        .ctx()
+        .data(|d| d.get_temp::<bool>(full_size_id).unwrap_or(false));
     let r = ui.checkbox(&mut full_size, "Plot at full size");
     rects.push(("Plot at full size".to_string(), r.rect));
     ui.ctx()

@@ -88,10 +88,7 @@ fn decode(path: &Path, dir: &Path) -> Result<PlotPixels, String> {
     let fix = format!("re-run `graspxr study report {}`", dir.display());
     let meta = std::fs::metadata(path).map_err(|e| {
         if e.kind() == std::io::ErrorKind::NotFound {
-            format!(
-                "{}: missing (report.json lists it); {fix}",
-                path.display()
-            )
+            format!("{}: missing (report.json lists it); {fix}", path.display())
         } else {
             format!("{}: {e}; {fix}", path.display())
         }
@@ -181,7 +178,10 @@ mod tests {
         let plots = load_study_plots(&d);
         assert_eq!(plots.len(), 1);
         let e = plots[0].image.as_ref().unwrap_err();
-        assert!(e.contains("no figures") && e.contains("graspxr study report"), "{e}");
+        assert!(
+            e.contains("no figures") && e.contains("graspxr study report"),
+            "{e}"
+        );
         std::fs::remove_dir_all(d.join("plots")).unwrap();
         assert!(load_study_plots(&d).is_empty());
         let _ = std::fs::remove_dir_all(&d);
