@@ -61,16 +61,14 @@ fn near(p: &[u8], c: [u8; 3], tol: u8) -> bool {
     (0..3).all(|k| p[k].abs_diff(c[k]) <= tol)
 }
 
+/// Pixels (RGBA8), their width × height, the figure's rectangle (px) and uploaded sizes.
+type Rendered = (Vec<u8>, (u32, u32), [f32; 4], Vec<[usize; 2]>);
+
 /// The panel for `model` in a `size_pt` column at `ppp` pixels per point, through the panel
 /// renderer into an sRGB offscreen image: its RGBA8 pixels, and the figure's rectangle in
 /// pixels (from the panel's own record of where it drew it), and the sizes of the textures
 /// the panel uploaded.
-fn render_panel(
-    ctx: &GpuContext,
-    model: &mut UiModel,
-    size_pt: (f32, f32),
-    ppp: f32,
-) -> (Vec<u8>, (u32, u32), [f32; 4], Vec<[usize; 2]>) {
+fn render_panel(ctx: &GpuContext, model: &mut UiModel, size_pt: (f32, f32), ppp: f32) -> Rendered {
     let (w, h) = (
         (size_pt.0 * ppp).round() as u32,
         (size_pt.1 * ppp).round() as u32,
@@ -113,8 +111,8 @@ fn render_panel(
             output
                 .textures_delta
                 .set
-                .iter()
-                .flat_map(|(_, ds)| ds.iter().map(|d| d.image.size())),
+                .values()
+                .flat_map(|ds| ds.iter().map(|d| d.image.size())),
         );
         to_free = upload_textures(&mut renderer, ctx, pool, &mut output.textures_delta).unwrap();
         let cmd = frame.begin().unwrap();
