@@ -76,8 +76,24 @@ fn pump_until(session: &mut LiveSession, what: &str, mut done: impl FnMut(&LiveS
     }
 }
 
+/// A study take's frames and its peak device force; it must be a 100 Hz log.
 fn peak_applied_force(path: &Path) -> (usize, f64) {
     let take = Take::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    // Logged at 100 Hz, as `study run` logs (the metrics saw every loop tick).
+    assert_eq!(take.header.rate_hz, 100.0, "{}", path.display());
+    let mut dt: Vec<f64> = take
+        .frames
+        .windows(2)
+        .map(|w| w[1].time_s - w[0].time_s)
+        .collect();
+    dt.sort_by(f64::total_cmp);
+    if let Some(median) = dt.get(dt.len() / 2) {
+        assert!(
+            (median - 0.010).abs() < 0.0005,
+            "{}: median frame interval {median} s",
+            path.display()
+        );
+    }
     let peak = take
         .frames
         .iter()
@@ -122,7 +138,7 @@ fn the_simulated_participant_performs_a_live_protocol_and_its_report_is_shown() 
     // Each attempt's take loads; without haptics the device felt no force, with haptics it did.
     for r in &rows {
         let (frames, peak) = peak_applied_force(&out.join(&r.take));
-        assert!(frames > 1000, "{}: {frames} frames", r.take);
+        assert!(frames > 300, "{}: {frames} frames", r.take);
         match r.condition {
             Condition::NoHaptics => assert_eq!(peak, 0.0, "{}", r.take),
             _ if r.outcome.is_ok() => assert!(peak > 0.1, "{}: peak {peak} N", r.take),
@@ -262,7 +278,8 @@ fn a_person_starts_ends_and_redoes_attempts_from_the_panel() {
     let conditions: Vec<Condition> = rows.iter().map(|r| r.condition).collect();
     assert!(conditions.contains(&Condition::Haptics) && conditions.contains(&Condition::NoHaptics));
     for r in &rows {
-        assert!(Take::open(out.join(&r.take)).is_ok(), "{}", r.take);
+        let (frames, _) = peak_applied_force(&out.join(&r.take));
+        assert!(frames >= 10, "{}: {frames} frames", r.take);
     }
     assert!(out.join("report.json").is_file());
 }
@@ -388,7 +405,7 @@ fn run_desktop_study_writes_the_study_directory() {
     assert_eq!(conditions, ["haptics", "no_haptics"]);
     for r in &rows {
         let (frames, _) = peak_applied_force(&out.join(&r.take));
-        assert!(frames > 1000, "{}: {frames} frames", r.take);
+        assert!(frames > 300, "{}: {frames} frames", r.take);
     }
     assert!(out.join("study.json").is_file() && out.join("report.md").is_file());
 }

@@ -26,6 +26,12 @@ use std::sync::Arc;
 /// Rate of the logged takes (the paper recorded at 100 Hz).
 pub const LOG_RATE_HZ: f64 = 100.0;
 
+/// A take logs every this-many-th tick of a loop at `rate_hz` ([`LOG_RATE_HZ`]; every tick
+/// of a loop slower than that). The metrics are computed on every tick, before this.
+pub fn log_stride(rate_hz: f64) -> u64 {
+    (rate_hz / LOG_RATE_HZ).round().max(1.0) as u64
+}
+
 #[derive(Clone, Debug)]
 pub struct StudyOptions {
     pub task: StudyTask,
@@ -267,7 +273,7 @@ fn run_attempt(
     }
     let mut writer = TakeWriter::create(&take_path, &header)?;
     let dt = 1.0 / opts.rate_hz;
-    let every = (opts.rate_hz / LOG_RATE_HZ).round().max(1.0) as u64;
+    let every = log_stride(opts.rate_hz);
     let max_ticks = (max_s * opts.rate_hz) as u64;
     let mut records: Vec<TickRecord> = Vec::with_capacity(max_ticks as usize);
     let training = spec.condition == Condition::Training;

@@ -189,6 +189,9 @@ pub struct LiftEvents {
     pub lift_off: Option<usize>,
     /// Hold window [start, end] (inclusive).
     pub hold: Option<(usize, usize)>,
+    /// Without script steps: the first tick of the release after lift-off
+    /// ([`super::phases::release`]); `None` for a scripted trial, or never let go.
+    pub release: Option<usize>,
 }
 
 /// Vertical speed of object `k` at each tick (central differences), m/s.
@@ -205,8 +208,9 @@ pub fn vertical_velocity(records: &[TickRecord], k: usize) -> Vec<f64> {
 }
 
 /// Finds contact, lift-off and the hold. The hold is the script's `hold` step when the
-/// trial was scripted; for a person, the longest stretch with the object at ≥ 80 % of its
-/// highest rise, moving slower than 3 cm/s.
+/// trial was scripted; for a person (no `phase_labels`), found in the data
+/// ([`super::phases`]): the longest stretch between lift-off and the release with the
+/// object at ≥ 80 % of its highest rise, moving slower than 3 cm/s.
 pub fn lift_events(records: &[TickRecord], ctx: &TrialContext) -> Option<LiftEvents> {
     let k = ctx.target;
     let contact = records.iter().position(|r| touching(r, k) >= 2)?;
@@ -222,43 +226,27 @@ pub fn lift_events(records: &[TickRecord], ctx: &TrialContext) -> Option<LiftEve
         .filter(|(_, l)| l.starts_with("hold"))
         .map(|(i, _)| i as u16)
         .collect();
-    let hold = if !hold_steps.is_empty() {
+    // A person's attempt (no script steps): the hold between lift-off and the release,
+    // found in the data (`phases`).
+    let (hold, release) = if !hold_steps.is_empty() {
         let first = records.iter().position(|r| hold_steps.contains(&r.phase));
         let last = records.iter().rposition(|r| hold_steps.contains(&r.phase));
-        first.zip(last)
+        (first.zip(last), None)
     } else {
-        let top = records
-            .iter()
-            .map(|r| r.objects[k].translation.y - y0)
-            .fold(0.0, f64::max);
-        let v = vertical_velocity(records, k);
-        let mut best: Option<(usize, usize)> = None;
-        let mut start = None;
-        for (i, r) in records.iter().enumerate() {
-            let ok =
-                top > 0.01 && r.objects[k].translation.y - y0 >= 0.8 * top && v[i].abs() < 0.03;
-            match (ok, start) {
-                (true, None) => start = Some(i),
-                (false, Some(s)) => {
-                    if best.is_none_or(|(a, b)| i - 1 - s > b - a) {
-                        best = Some((s, i - 1));
-                    }
-                    start = None;
-                }
-                _ => {}
+        match lift_off {
+            Some(l) => {
+                let release = super::phases::release(records, k, l);
+                let end = release.unwrap_or(records.len());
+                (super::phases::hold(records, ctx, l, end), release)
             }
+            None => (None, None),
         }
-        if let Some(s) = start
-            && best.is_none_or(|(a, b)| records.len() - 1 - s > b - a)
-        {
-            best = Some((s, records.len() - 1));
-        }
-        best
     };
     Some(LiftEvents {
         contact,
         lift_off,
         hold,
+        release,
     })
 }
 
@@ -302,6 +290,19 @@ fn lift_metrics(records: &[TickRecord], ctx: &TrialContext) -> (Outcome, TrialMe
     let Some((h0, h1)) = ev.hold else {
         return (Outcome::Failed("no hold phase".into()), m);
     };
+    // Without script steps, a release high above the table is a drop (a scripted trial's
+    // drop shows in its hold step, below).
+    if let Some(r) = ev.release
+        && records[r].objects[k].translation.y - y0 >= 0.5 * ctx.lift_height_m
+    {
+        return (
+            Outcome::Failed(format!(
+                "dropped (let go {:.1} cm above its start)",
+                (records[r].objects[k].translation.y - y0) * 1e2
+            )),
+            m,
+        );
+    }
     let hold = &records[h0..=h1];
     // Dropped: the object lost its grasp (fewer than 2 fingers) or fell back during the hold.
     let lost = hold
@@ -381,7 +382,7 @@ fn scratch_metrics(records: &[TickRecord], ctx: &TrialContext) -> (Outcome, Tria
         return failed("no contact with the surface");
     };
     // The scratch ends where the script's sliding `hold` step ends (the lift-off after it is
-    // not part of the scratch); for a person, at the last contact.
+    // not part of the scratch); for a person, where the fingertip leaves the surface.
     let hold_steps: Vec<u16> = ctx
         .phase_labels
         .iter()
@@ -390,7 +391,7 @@ fn scratch_metrics(records: &[TickRecord], ctx: &TrialContext) -> (Outcome, Tria
         .map(|(i, _)| i as u16)
         .collect();
     let off = if hold_steps.is_empty() {
-        records.iter().rposition(|r| touching(r, k) >= 1)
+        Some(super::phases::scratch_end(records, k, on))
     } else {
         records.iter().rposition(|r| hold_steps.contains(&r.phase))
     }

@@ -7,6 +7,7 @@
 
 pub mod metrics;
 pub mod participant;
+pub mod phases;
 pub mod plan;
 pub mod plots;
 pub mod protocol;

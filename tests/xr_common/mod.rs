@@ -95,31 +95,7 @@ static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 pub fn run_headset(name: &str, script: &str, args: &[&str]) -> Run {
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch(name);
-    let manifest = manifest(&dir);
-    let script_path = dir.join("script.toml");
-    std::fs::write(&script_path, script).expect("script");
-    let out_dir = dir.join("xr-out");
-    let report = dir.join("report.json");
-    let xdg = dir.join("xdg");
-    std::fs::create_dir_all(&xdg).expect("xdg");
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_graspxr"));
-    cmd.arg("run")
-        .arg("--headset")
-        .args(["--takes", dir.join("takes").to_str().expect("utf-8")])
-        .args(["--report", report.to_str().expect("utf-8")])
-        .args(args)
-        .env("XR_RUNTIME_JSON", &manifest)
-        .env("GRASPXR_XR_SCRIPT", &script_path)
-        .env("GRASPXR_XR_OUT", &out_dir)
-        .env("GRASPXR_VALIDATION", "1")
-        .env("XDG_RUNTIME_DIR", &xdg)
-        .env("XDG_CACHE_HOME", dir.join("cache"))
-        .env("RUST_LOG", "warn");
-    assert!(
-        core_validation_installed(),
-        "the OpenXR core validation layer is missing: apt-get install openxr-layer-corevalidation (scripts/test.sh does)"
-    );
-    cmd.env("XR_ENABLE_API_LAYERS", "XR_APILAYER_LUNARG_core_validation");
+    let (mut cmd, out_dir, report) = headset_command(&dir, script, args);
     let output = cmd.output().expect("graspxr runs");
     let text = format!(
         "{}{}",
@@ -146,6 +122,38 @@ pub fn run_headset(name: &str, script: &str, args: &[&str]) -> Run {
         report,
         out_dir,
     }
+}
+
+/// The `graspxr run --headset` command of [`run_headset`] in the scratch folder `dir`
+/// (runtime manifest, script, validation layers), for a test that runs it itself; with the
+/// runtime's output folder and the report's path.
+pub fn headset_command(dir: &Path, script: &str, args: &[&str]) -> (Command, PathBuf, PathBuf) {
+    let manifest = manifest(dir);
+    let script_path = dir.join("script.toml");
+    std::fs::write(&script_path, script).expect("script");
+    let out_dir = dir.join("xr-out");
+    let report = dir.join("report.json");
+    let xdg = dir.join("xdg");
+    std::fs::create_dir_all(&xdg).expect("xdg");
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_graspxr"));
+    cmd.arg("run")
+        .arg("--headset")
+        .args(["--takes", dir.join("takes").to_str().expect("utf-8")])
+        .args(["--report", report.to_str().expect("utf-8")])
+        .args(args)
+        .env("XR_RUNTIME_JSON", &manifest)
+        .env("GRASPXR_XR_SCRIPT", &script_path)
+        .env("GRASPXR_XR_OUT", &out_dir)
+        .env("GRASPXR_VALIDATION", "1")
+        .env("XDG_RUNTIME_DIR", &xdg)
+        .env("XDG_CACHE_HOME", dir.join("cache"))
+        .env("RUST_LOG", "warn");
+    assert!(
+        core_validation_installed(),
+        "the OpenXR core validation layer is missing: apt-get install openxr-layer-corevalidation (scripts/test.sh does)"
+    );
+    cmd.env("XR_ENABLE_API_LAYERS", "XR_APILAYER_LUNARG_core_validation");
+    (cmd, out_dir, report)
 }
 
 /// The stage position of a world point, with the app's default placement

@@ -113,6 +113,7 @@ impl FrameEnds for XrEnds {
             self.observer.contact.mark(self.frames);
         }
         self.observer.heights(latest.objects());
+        self.observer.study(session.model.study.as_ref());
     }
 
     fn panel_input(

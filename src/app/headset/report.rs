@@ -74,6 +74,9 @@ pub struct HeadsetReport {
     /// Every haptic-arm fault line shown, in order (one per fault: a fault that persists,
     /// such as an unplugged arm, is one line).
     pub arm_faults: Vec<String>,
+    /// `run --study`: each text the participant's study panel showed, in order, once per
+    /// change ("counter | [repeat note |] instructions"; the first [`ACTION_CAP`]).
+    pub study_panel: Vec<String>,
 }
 
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -179,6 +182,8 @@ pub(super) struct Observer {
     /// The newest located eyes (copied, two small structs).
     pub(super) eyes: Option<[xr::View; 2]>,
     pub(super) rendered_frames: u64,
+    /// The participant's study panel texts, once per change.
+    study_panel: Capped<String>,
 }
 
 impl Observer {
@@ -192,6 +197,35 @@ impl Observer {
             start_heights,
             eyes: None,
             rendered_frames: 0,
+            study_panel: Capped::new(ACTION_CAP),
+        }
+    }
+
+    /// The participant's study panel as shown now (a string is made only when it changed).
+    pub(super) fn study(&mut self, view: Option<&crate::ui::StudyView>) {
+        let Some(crate::ui::StudyView::Participant {
+            instructions,
+            counter,
+            repeat,
+            ..
+        }) = view
+        else {
+            return;
+        };
+        let note = if *repeat {
+            "Once more: this trial is repeated. | "
+        } else {
+            ""
+        };
+        let same = self.study_panel.items().last().is_some_and(|l| {
+            l.strip_prefix(counter.as_str())
+                .and_then(|l| l.strip_prefix(" | "))
+                .and_then(|l| l.strip_prefix(note))
+                .is_some_and(|l| l == instructions)
+        });
+        if !same {
+            self.study_panel
+                .push(format!("{counter} | {note}{instructions}"));
         }
     }
 
@@ -228,6 +262,7 @@ impl Observer {
             .map(EyeReport::from_view)
             .collect();
         report.rendered_frames = self.rendered_frames;
+        report.study_panel = self.study_panel.items().to_vec();
     }
 }
 

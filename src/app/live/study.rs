@@ -37,7 +37,7 @@ use crate::study::participant::{Participant, ParticipantParams};
 use crate::study::protocol::{Outcome, Protocol, Session, StudyTask};
 use crate::study::report::{self, META_FILE, Report, StudyMeta, TRIALS_FILE};
 use crate::study::trial::{TrialRow, write_csv};
-use crate::take::format::Take;
+use crate::take::format::{Take, TakeWriter};
 use crate::ui::StudyView;
 
 /// A person's attempt ends by itself after this much loop time, seconds (the longest
@@ -140,7 +140,12 @@ impl LiveStudy {
         let person = Participant::new(ParticipantParams::default(), setup.seed);
         let mut contexts = BTreeMap::new();
         for o in &objects {
-            let ctx = study::context_for(scene, assets, setup.task, hand, o, &person)?;
+            let mut ctx = study::context_for(scene, assets, setup.task, hand, o, &person)?;
+            // A person's records carry no script steps: the metrics find contact, loading,
+            // hold and release in the data (`metrics::lift_events`, docs/formats/trials-csv.md).
+            if !simulated {
+                ctx.phase_labels.clear();
+            }
             contexts.insert(o.clone(), ctx);
         }
         let mut models = BTreeMap::new();
@@ -390,8 +395,13 @@ impl LiveSession {
             return Ok(());
         }
         let path = s.setup.out.join(&take);
+        // Measured on the loop's full-rate ticks, then logged at 100 Hz, as `study run` does.
         let (outcome, metrics) = match (finished, Take::open(&path)) {
-            (true, Ok(t)) => metrics::evaluate(&t.frames, &ctx),
+            (true, Ok(t)) => {
+                let measured = metrics::evaluate(&t.frames, &ctx);
+                log_at_study_rate(&path, &t).map_err(StudyError::from)?;
+                measured
+            }
             (_, Err(e)) => (
                 Outcome::Failed(format!("take not readable: {e}")),
                 Default::default(),
@@ -425,7 +435,7 @@ impl LiveSession {
                     format!("live participant {}", s.setup.participant)
                 },
                 rate_hz: s.rate_hz,
-                log_rate_hz: s.rate_hz,
+                log_rate_hz: study::LOG_RATE_HZ,
                 protocol: s.session.protocol.clone(),
                 contexts: s.contexts.clone(),
                 adaptation: None,
@@ -438,4 +448,27 @@ impl LiveSession {
         self.show_study();
         Ok(())
     }
+}
+
+/// Rewrites the full-rate take at `path` as the study's 100 Hz log ([`study::LOG_RATE_HZ`]):
+/// the ticks `study run` would have kept (every [`study::log_stride`]-th loop tick), written
+/// beside it and renamed over it, so the take on disk is always whole.
+fn log_at_study_rate(path: &std::path::Path, full: &Take) -> Result<(), crate::take::TakeError> {
+    let every = study::log_stride(full.header.rate_hz);
+    let mut header = full.header.clone();
+    header.rate_hz = full.header.rate_hz / every as f64;
+    let part = path.with_extension("gxtake.part");
+    let write = |source| crate::take::TakeError::Write {
+        path: part.clone(),
+        source,
+    };
+    if part.exists() {
+        std::fs::remove_file(&part).map_err(write)?;
+    }
+    let mut w = TakeWriter::create(&part, &header)?;
+    for r in full.frames.iter().filter(|r| r.tick % every == 0) {
+        w.append(r)?;
+    }
+    w.finish()?;
+    std::fs::rename(&part, path).map_err(write)
 }
