@@ -120,8 +120,12 @@ impl Recording {
         if !self.open {
             return Ok(());
         }
-        self.recorder.end()?;
+        // A recorder thread that has ended (its loop let go of the ring, as a simulated
+        // study attempt's does) finished its take and holds none open: say so once, and
+        // never again at the session's stop.
+        let ended = self.recorder.end();
         self.open = false;
+        ended?;
         self.owed += 1;
         Ok(())
     }
