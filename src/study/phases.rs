@@ -101,19 +101,25 @@ pub fn hold(
     }
     let v = windowed_vertical_velocity(records, k, VELOCITY_HALF_WINDOW_S);
     let mut best: Option<(usize, usize)> = None;
+    let mut keep = |s: usize, last: usize| {
+        if best.is_none_or(|(a, b)| last - s > b - a) {
+            best = Some((s, last));
+        }
+    };
     let mut start = None;
-    for i in lift_off..=end {
-        let ok = i < end && rise(i) >= 0.8 * top && v[i].abs() < HOLD_SPEED_M_S;
+    for (i, vi) in v.iter().enumerate().take(end).skip(lift_off) {
+        let ok = rise(i) >= 0.8 * top && vi.abs() < HOLD_SPEED_M_S;
         match (ok, start) {
             (true, None) => start = Some(i),
             (false, Some(s)) => {
-                if best.is_none_or(|(a, b)| i - 1 - s > b - a) {
-                    best = Some((s, i - 1));
-                }
+                keep(s, i - 1);
                 start = None;
             }
             _ => {}
         }
+    }
+    if let Some(s) = start {
+        keep(s, end - 1);
     }
     best
 }
