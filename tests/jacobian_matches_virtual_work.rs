@@ -84,10 +84,20 @@ fn displaced(i: &FingertipInput, du: &[f64; INPUT_DIM], t: f64) -> FingertipInpu
     }
 }
 
+/// The tracker update the pipeline makes for this hand: a one-finger hand rides on the index
+/// alone (`GrasperTracker::update_single`), every other hand on the two-finger grasper.
+fn track(t: &mut GrasperTracker, i: &FingertipInput, shape: &HandShape) -> GrasperUpdate {
+    if shape.n == 1 {
+        t.update_single(i)
+    } else {
+        t.update(i)
+    }
+}
+
 /// Reference fingertips through a copy of `tracker`, so held state is respected.
 fn tips(tracker: &GrasperTracker, i: &FingertipInput, shape: &HandShape) -> [Pose; MAX_FINGERS] {
     let mut t = *tracker;
-    let up = t.update(i);
+    let up = track(&mut t, i, shape);
     let mut out = [Pose::IDENTITY; MAX_FINGERS];
     reference_tips(&up.grasper, shape, &mut out);
     out
@@ -121,7 +131,7 @@ fn setup(
     let tracker = GrasperTracker::new(params(scale));
     let up = {
         let mut t = tracker;
-        t.update(i)
+        track(&mut t, i, shape)
     };
     (tracker, up, jacobian(i, &up, shape))
 }
@@ -198,6 +208,9 @@ proptest! {
         r_small in 3e-4..9e-4f64, w in wrenches(),
         du in prop::array::uniform6(-1.0..1.0f64),
     ) {
+        // The held (degenerate) two-finger frame: a one-finger hand has no grasp axis to
+        // degenerate (its own J is checked against differences in `grasp::feedback`).
+        prop_assume!(shape.n >= 2);
         let du = unit6(du);
         let mut tracker = GrasperTracker::new(params(scale));
         tracker.update(&i);
