@@ -23,7 +23,7 @@ const SHIPPED: &[(&str, Morphology, TaskKind, &[(&str, Option<f64>)])] = &[
     ),
     (
         "scratch.toml",
-        Morphology::Pinch,
+        Morphology::Finger,
         TaskKind::Scratch,
         &[("slab", None)],
     ),
