@@ -187,17 +187,7 @@ impl GrasperTracker {
         let Some(rotation) = frame_rotation(e1, pointing, min_sin) else {
             return self.result(Some(Degeneracy::PointingAlongAxis));
         };
-        // q and −q are the same rotation; staying in one hemisphere keeps the quaternion itself
-        // continuous for consumers that interpolate or difference it component-wise.
-        let rotation = if rotation.dot(self.last.pose.rotation) < 0.0 {
-            -rotation
-        } else {
-            rotation
-        };
-        self.last.pose.rotation = rotation;
-        self.last.pointing = pointing;
-        self.has_valid_rotation = true;
-        self.result(None)
+        self.accept_rotation(rotation, pointing)
     }
 
     /// The grasper of a one-finger hand (`grasp::shape`, "One finger"): eq 4 with the grasp
@@ -232,12 +222,18 @@ impl GrasperTracker {
             }
             return self.result(Some(Degeneracy::PointingAlongAxis));
         };
-        let rotation = if rotation.dot(self.last.pose.rotation) < 0.0 {
+        self.accept_rotation(rotation, pointing)
+    }
+
+    /// Takes a usable frame rotation as the grasper's. q and −q are the same rotation;
+    /// staying in one hemisphere keeps the quaternion itself continuous for consumers that
+    /// interpolate or difference it component-wise.
+    fn accept_rotation(&mut self, rotation: DQuat, pointing: DVec3) -> GrasperUpdate {
+        self.last.pose.rotation = if rotation.dot(self.last.pose.rotation) < 0.0 {
             -rotation
         } else {
             rotation
         };
-        self.last.pose.rotation = rotation;
         self.last.pointing = pointing;
         self.has_valid_rotation = true;
         self.result(None)
