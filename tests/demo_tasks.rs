@@ -226,7 +226,7 @@ fn every_shipped_scene_runs_with_every_declared_hand() {
         let scene = Scene::load(&path).unwrap();
         for &hand in &scene.hands {
             let file = path.file_name().unwrap().to_str().unwrap();
-            let (report, out) = run(file, hand, &format!("{}-{hand}", scene.name));
+            let (report, out) = run(file, hand, &format!("every-{}-{hand}", scene.name));
             let s = &report.summary;
             assert_eq!(s.fingers, hand.fingers());
             assert!(s.sim_seconds > 1.0);
