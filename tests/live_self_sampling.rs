@@ -21,6 +21,16 @@ static ALLOC: RtAllocCounter = RtAllocCounter;
 /// Generous: the debug build runs the hourglass in real time on a shared, loaded machine.
 const TIMEOUT: Duration = Duration::from_secs(600);
 
+/// One live session at a time: each runs a 1 kHz real-time loop, and three of them on a
+/// 2-core machine preempt each other past the 5 ms watchdog. A stall zeroes the device
+/// forces (as it must), the scripted operator feels its grip vanish and squeezes, and the
+/// hold these tests sample is no longer still.
+static ONE_SESSION: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_session() -> std::sync::MutexGuard<'static, ()> {
+    ONE_SESSION.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn options(tag: &str) -> LiveOptions {
     let dir = std::env::temp_dir().join(format!("graspxr-selfsample-{}-{tag}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -30,7 +40,9 @@ fn options(tag: &str) -> LiveOptions {
         device: LiveDevice::Scripted,
         rate_hz: 1000.0,
         takes_dir: dir.join("takes"),
-        realtime_priority: false,
+        // As `graspxr run` does: other processes (a parallel build, other test binaries)
+        // must not preempt the loop past its watchdog.
+        realtime_priority: true,
         calibration: None,
         workspace_scale: None,
         samples: None,
@@ -51,8 +63,10 @@ fn pump_until(
     while !done(s) {
         assert!(
             t0.elapsed() < TIMEOUT,
-            "timed out waiting for {what} (loop at {:.2} s, last error {:?})",
+            "timed out waiting for {what} (loop at {:.2} s, {} stalls past the watchdog, \
+             last error {:?})",
             s.latest().time_s,
+            s.stats().stalls,
             s.last_error
         );
         std::thread::sleep(Duration::from_millis(16));
@@ -66,6 +80,7 @@ fn pump_until(
 
 #[test]
 fn a_live_grasp_teaches_the_library_through_the_gate_and_the_model_grows() {
+    let _one = one_session();
     let opts = options("lift");
     let mut s = LiveSession::start(&opts).expect("the live session starts");
     let k = s
@@ -150,6 +165,7 @@ fn a_live_grasp_teaches_the_library_through_the_gate_and_the_model_grows() {
 
 #[test]
 fn no_self_sampling_learns_nothing_and_writes_nothing() {
+    let _one = one_session();
     let mut opts = options("off");
     opts.self_sampling = false;
     opts.scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/lift-block.toml");
@@ -167,6 +183,7 @@ fn no_self_sampling_learns_nothing_and_writes_nothing() {
 
 #[test]
 fn live_task_4_learns_from_its_practice_block_and_tests_on_that_frozen_model() {
+    let _one = one_session();
     let mut opts = options("task4");
     let out = opts.takes_dir.parent().unwrap().join("study");
     opts.study = Some(StudyMode::Run(StudySetup {
