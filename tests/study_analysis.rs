@@ -316,6 +316,7 @@ fn ctx(task: StudyTask) -> TrialContext {
         target_bottom_offset_m: 0.025,
         target_local_bounds: None,
         platform_top_m: Some(0.06),
+        platform_top_xz: None,
         phase_labels: vec!["reach".into(), "lift".into(), "hold".into(), "place".into()],
     }
 }
@@ -679,4 +680,87 @@ fn a_tap_force_swinging_through_the_band_is_not_back() {
     assert_eq!(o, Outcome::Ok);
     assert_eq!(m.tap_response_ms, None);
     assert!(m.tap_peak_force_n.is_some());
+}
+
+/// Tap onset needs the block over the platform's top face: lowered to the top's height
+/// beside the platform (the way back to its start, after turning back early) it has not
+/// tapped, and the trial fails as "never reached the platform", not "dropped"; over the face
+/// the same heights give the onset as before; a block let go in the air was dropped.
+#[test]
+fn a_block_at_the_platform_height_beside_it_has_not_tapped() {
+    let w = 0.981;
+    // Lifted at x = 0 to 0.10 m, moved to x = `x_at_top` (a platform spans x 0.02–0.18),
+    // lowered until its bottom is at the top's 0.06 m (t = 1.0 s), carried back to x = 0
+    // and set down on the table by 1.4 s; the fingers let go at `release` s (falling to the
+    // table within 0.1 s when that is in the air).
+    let trial = |x_at_top: f64, release: f64| -> Vec<TickRecord> {
+        (0..2000)
+            .map(|i| {
+                let t = i as f64 * DT;
+                let (mut y, x) = if t < 0.2 {
+                    (0.025, 0.0)
+                } else if t < 0.5 {
+                    (0.025 + 0.075 * (t - 0.2) / 0.3, 0.0)
+                } else if t < 0.9 {
+                    (0.1, x_at_top * (t - 0.5) / 0.4)
+                } else if t < 1.0 {
+                    (0.1 - 0.015 * (t - 0.9) / 0.1, x_at_top)
+                } else if t < 1.2 {
+                    (0.085, x_at_top)
+                } else if t < 1.4 {
+                    let u = (t - 1.2) / 0.2;
+                    (0.085 - 0.06 * u, x_at_top * (1.0 - u))
+                } else {
+                    (0.025, 0.0)
+                };
+                let held = t < release;
+                if !held && release < 1.4 {
+                    y = 0.025 + (0.1f64 - 0.025) * (1.0 - (t - release) / 0.1).max(0.0);
+                }
+                let touch: &[f64] = if held {
+                    &[1.0, 1.0, 0.0, 0.0, 0.0]
+                } else {
+                    &[0.0; 5]
+                };
+                let mut r = tick(t, touch, 2.0, if held { w } else { 0.0 }, y);
+                r.objects[1] = Pose::from_translation(DVec3::new(x, y, 0.0));
+                r
+            })
+            .collect()
+    };
+    let c = TrialContext {
+        platform_top_xz: Some([[0.02, -0.08], [0.18, 0.08]]),
+        ..ctx(StudyTask::Tap)
+    };
+    let beside = trial(-0.2, 1.5);
+    assert_eq!(metrics::tap_onset(&beside, &c), None);
+    let (o, m) = metrics::evaluate(&beside, &c);
+    assert_eq!(
+        o,
+        Outcome::Failed("no tap (the block never reached the platform)".into())
+    );
+    assert_eq!(m.tap_response_ms, None);
+    // Let go in the air on the way (0.7 s, 0.1 m up): dropped.
+    let (o, _) = metrics::evaluate(&trial(-0.2, 0.7), &c);
+    assert_eq!(
+        o,
+        Outcome::Failed("no tap (the block was dropped while carried to the platform)".into())
+    );
+    // Over the face (x = 0.1): the onset at the same height, 3.3 ms before 1.0 s.
+    let over = trial(0.1, 1.5);
+    let on = metrics::tap_onset(&over, &c).expect("onset over the platform");
+    assert!(
+        (over[on].time_s - 1.0).abs() < 4.5e-3,
+        "{}",
+        over[on].time_s
+    );
+    // Straddling the edge (centre 1 cm outside the face): without bounds only the origin
+    // is known, and it is not over the face; a 5 cm block's footprint is.
+    let edge = trial(0.01, 1.5);
+    assert_eq!(metrics::tap_onset(&edge, &c), None);
+    let c_box = TrialContext {
+        target_local_bounds: Some([[-0.025; 3], [0.025; 3]]),
+        ..c.clone()
+    };
+    assert!(metrics::tap_onset(&edge, &c_box).is_some());
 }

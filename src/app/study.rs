@@ -140,10 +140,27 @@ pub fn context_for(
                 (a.min(y), b.max(y))
             })
     };
-    let platform_top = plan
-        .contact_pair
-        .filter(|(a, b)| a != b)
-        .map(|(_, p)| world_y_range(p).1);
+    let platform = plan.contact_pair.filter(|(a, b)| a != b).map(|(_, p)| p);
+    let platform_top = platform.map(|p| world_y_range(p).1);
+    // The platform's top face, horizontally: its world bounding box in x and z.
+    let platform_top_xz = platform.map(|p| {
+        let (lo, hi) = world.objects()[p].bvh.bounds();
+        let pose = world.pose(p);
+        (0..8)
+            .map(|c| {
+                pose.transform_point(glam::DVec3::new(
+                    if c & 1 == 0 { lo.x } else { hi.x },
+                    if c & 2 == 0 { lo.y } else { hi.y },
+                    if c & 4 == 0 { lo.z } else { hi.z },
+                ))
+            })
+            .fold([[f64::INFINITY; 2], [f64::NEG_INFINITY; 2]], |[l, h], q| {
+                [
+                    [l[0].min(q.x), l[1].min(q.z)],
+                    [h[0].max(q.x), h[1].max(q.z)],
+                ]
+            })
+    });
     Ok(TrialContext {
         task,
         target: k,
@@ -157,6 +174,7 @@ pub fn context_for(
             [lo.to_array(), hi.to_array()]
         }),
         platform_top_m: platform_top,
+        platform_top_xz,
         phase_labels: plan.script.steps.iter().map(|(l, _)| l.clone()).collect(),
     })
 }

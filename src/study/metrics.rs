@@ -34,6 +34,11 @@ pub struct TrialContext {
     pub target_local_bounds: Option<[[f64; 3]; 2]>,
     /// Tap: world height of the platform's top, m.
     pub platform_top_m: Option<f64>,
+    /// Tap: horizontal extent of the platform's top, world `[[x_lo, z_lo], [x_hi, z_hi]]`
+    /// (its world bounding box), m: a block lowered to the top's height beside the platform
+    /// has not tapped it. `None`: the height alone decides.
+    #[serde(default)]
+    pub platform_top_xz: Option<[[f64; 2]; 2]>,
     /// Script step labels by step index (`TickRecord::phase`); empty for a live person.
     #[serde(default)]
     pub phase_labels: Vec<String>,
@@ -460,35 +465,66 @@ pub fn time_to_steady(window: &[TickRecord], k: usize) -> Option<f64> {
 }
 
 /// Tap onset: the first tick, after the block was carried above the platform (its lowest
-/// point 5 mm over the top), at which its lowest point is within 0.5 mm of the top.
+/// point 5 mm over the top), at which its lowest point is within 0.5 mm of the top while its
+/// footprint overlaps the platform's top face. Without the footprint test a block brought to
+/// the top's height anywhere counted: the simulated vision-only participant that turned back
+/// before the platform (a tap it wrongly saw) then "tapped" beside it, on the way back to
+/// the block's start (carried at the lift height, its bottom at the top's height there).
 pub fn tap_onset(records: &[TickRecord], ctx: &TrialContext) -> Option<usize> {
     let top = ctx.platform_top_m?;
-    let bottom = |r: &TickRecord| lowest_point(r, ctx);
-    let above = records.iter().position(|r| bottom(r) > top + 5e-3)?;
+    let above = records
+        .iter()
+        .position(|r| lowest_point(r, ctx) > top + 5e-3)?;
     records[above..]
         .iter()
-        .position(|r| bottom(r) <= top + 5e-4)
+        .position(|r| lowest_point(r, ctx) <= top + 5e-4 && over_platform(r, ctx))
         .map(|i| i + above)
+}
+
+/// The target's world corners at the recorded pose: its local bounding box's 8 corners, or
+/// its origin moved down by the bottom offset without bounds.
+fn corners(r: &TickRecord, ctx: &TrialContext) -> [glam::DVec3; 8] {
+    let pose = r.objects[ctx.target];
+    match ctx.target_local_bounds {
+        Some([lo, hi]) => std::array::from_fn(|c| {
+            pose.transform_point(glam::DVec3::new(
+                if c & 1 == 0 { lo[0] } else { hi[0] },
+                if c & 2 == 0 { lo[1] } else { hi[1] },
+                if c & 4 == 0 { lo[2] } else { hi[2] },
+            ))
+        }),
+        None => [pose.translation - glam::DVec3::Y * ctx.target_bottom_offset_m; 8],
+    }
 }
 
 /// World height of the target's lowest point: the lowest corner of its bounding box at the
 /// recorded pose (a block tilted in the hand touches down on a corner, lower than its origin
 /// minus its half height), or the origin minus the bottom offset without bounds.
 fn lowest_point(r: &TickRecord, ctx: &TrialContext) -> f64 {
-    let pose = r.objects[ctx.target];
-    match ctx.target_local_bounds {
-        Some([lo, hi]) => (0..8)
-            .map(|c| {
-                pose.transform_point(glam::DVec3::new(
-                    if c & 1 == 0 { lo[0] } else { hi[0] },
-                    if c & 2 == 0 { lo[1] } else { hi[1] },
-                    if c & 4 == 0 { lo[2] } else { hi[2] },
-                ))
-                .y
-            })
-            .fold(f64::INFINITY, f64::min),
-        None => pose.translation.y - ctx.target_bottom_offset_m,
-    }
+    corners(r, ctx)
+        .iter()
+        .map(|c| c.y)
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Whether the target's horizontal footprint (its corners' x/z range) overlaps the
+/// platform's top face; true without a known face.
+fn over_platform(r: &TickRecord, ctx: &TrialContext) -> bool {
+    let Some([lo, hi]) = ctx.platform_top_xz else {
+        return true;
+    };
+    let c = corners(r, ctx);
+    let (x0, x1) = c
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.x), b.max(p.x))
+        });
+    let (z0, z1) = c
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.z), b.max(p.z))
+        });
+    x1 >= lo[0] && x0 <= hi[0] && z1 >= lo[1] && z0 <= hi[1]
 }
 
 /// Mean block force over [onset − 150 ms, onset − 50 ms] (the carry before the tap).
@@ -519,14 +555,30 @@ fn tap_metrics(records: &[TickRecord], ctx: &TrialContext) -> (Outcome, TrialMet
         ));
     }
     let Some(onset) = tap_onset(records, ctx) else {
-        // Lifted, then back near the table untouched: it fell out of the hand on the way.
+        // Lifted, then back near the table untouched: it fell out of the hand on the way,
+        // unless it had been carried above the platform's top and the hand still held it
+        // when it came down there: then it was put back without a tap (the participant
+        // turned back before the platform, on a touch-down it wrongly sensed).
         let lifted_at = records
             .iter()
             .position(|r| r.objects[k].translation.y - y0 >= 0.01)
             .unwrap_or(records.len());
-        let dropped = records[lifted_at..]
+        let after = &records[lifted_at..];
+        let up = |r: &TickRecord| r.objects[k].translation.y - y0;
+        let carried_over = ctx
+            .platform_top_m
+            .is_some_and(|top| after.iter().any(|r| lowest_point(r, ctx) > top + 5e-3));
+        let dropped = after
             .iter()
-            .any(|r| touching(r, k) < 2 && r.objects[k].translation.y - y0 < 0.005);
+            .position(|r| touching(r, k) < 2 && up(r) < 0.005)
+            .is_some_and(|j| {
+                let put_back = after[..j]
+                    .iter()
+                    .rev()
+                    .find(|r| touching(r, k) >= 2)
+                    .is_some_and(|r| up(r) < 0.005);
+                !(carried_over && put_back)
+            });
         return failed(if dropped {
             "no tap (the block was dropped while carried to the platform)"
         } else {

@@ -159,6 +159,7 @@ mod tests {
             target_bottom_offset_m: 0.025,
             target_local_bounds: None,
             platform_top_m: None,
+            platform_top_xz: None,
             phase_labels: Vec::new(),
         }
     }
