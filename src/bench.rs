@@ -187,8 +187,8 @@ pub struct BuildInfo {
     pub cpu_features: Vec<&'static str>,
     /// The proxy's closest-point and sweep kernels: scalar f64 with FMA where compiled in.
     pub proxy_kernel: &'static str,
-    /// GPR predict's kernel row and axpy pass: `"x86-64-v3"` (AVX2+FMA, chosen at run time)
-    /// or `"baseline"`.
+    /// GPR predict's kernel row and axpy pass: `"x86-64-v4"` (AVX-512) or `"x86-64-v3"`
+    /// (AVX2+FMA), both chosen at run time, or `"baseline"`.
     pub gpr_kernel: &'static str,
 }
 

@@ -14,14 +14,22 @@
 //!   moving anything.
 //!
 //! The predict path (kernel row with a polynomial `exp`, the axpy, the triangular solve of
-//! the variance) is compiled twice and chosen at run time by CPU feature detection (pulp):
-//! x86-64-v3 (AVX2 + FMA) where the CPU has it, the portable baseline otherwise, so a
-//! release binary stays generic x86-64. [`simd_path`] says which one runs. Both are exact
-//! f64: they differ only in FMA rounding (≤ 1 ulp per operation), far inside the 1e-9
-//! relative agreement with the dense eq-18 solve that tests/gpr_matches_dense_solve.rs
-//! asserts. f32 would not hold that bound (α of a nearly interpolating K is large with
-//! cancelling signs), and truncating the squared-exponential's tail saves nothing at hand
-//! scale (contexts span a few length scales), so neither is used.
+//! the variance) is compiled three times and chosen at run time by CPU feature detection
+//! ([`SimdPath`], pulp's tokens): x86-64-v4 (AVX-512) where the CPU has it, else x86-64-v3
+//! (AVX2 + FMA), else the portable baseline, so a release binary stays generic x86-64.
+//! [`simd_path`] says which one runs (the bench JSON's `gpr_kernel`), and
+//! [`Gpr::use_simd_path`] lets tests run each on one machine. All are exact f64: they differ
+//! only in FMA rounding (≤ 1 ulp per operation) and lane order, far inside the 1e-9
+//! relative agreement with the dense eq-18 solve that tests/gpr_matches_dense_solve.rs and
+//! tests/gpr_every_simd_path.rs assert. f32 would not hold that bound (α of a nearly
+//! interpolating K is large with cancelling signs), and truncating the squared-exponential's
+//! tail saves nothing at hand scale (contexts span a few length scales), so neither is used.
+//!
+//! The kernels are plain loops that LLVM vectorises inside each path's
+//! `#[target_feature]` context (8 f64 lanes on v4, 4 on v3). A kernel row fused with the
+//! axpy in blocks of 16–256 samples measured no faster on v4 and slower on v3 (a stand-alone
+//! harness on an AVX-512 EPYC), so the two passes stay separate: k_* is 8 KB at m = 1000
+//! and stays in L1 between them.
 //!
 //! # Invariants the training side maintains
 //! After any change to α (`alpha`), the contexts (`cx`, `cy`, `cz`) or `m`, call
@@ -84,6 +92,9 @@ pub struct Gpr {
     /// `hyper` holds φ's values, so L (and the variance) is φ's, and each target's α is
     /// pre-scaled by σ_f,target²/σ_f,φ² so predict keeps one kernel row for every output.
     targets: Option<TargetHyper>,
+    /// The instruction set predict runs on: the CPU's best at construction
+    /// ([`SimdPath::best`]); tests pin others with [`Gpr::use_simd_path`].
+    path: SimdPath,
 }
 
 impl Gpr {
@@ -138,6 +149,7 @@ impl Gpr {
             v: vec![0.0; capacity],
             noise: Vec::new(),
             targets: None,
+            path: SimdPath::best(),
         })
     }
 
@@ -414,11 +426,14 @@ impl Gpr {
             return self.sf2;
         }
         self.kernel_row_and_mean(c, out);
-        let vtv = dispatch(Variance {
-            chol: &self.chol,
-            k: &self.kstar[..m],
-            v: &mut self.v[..m],
-        });
+        let vtv = dispatch(
+            self.path,
+            Variance {
+                chol: &self.chol,
+                k: &self.kstar[..m],
+                v: &mut self.v[..m],
+            },
+        );
         (self.sf2 - vtv).max(0.0)
     }
 
@@ -431,6 +446,22 @@ impl Gpr {
         } else {
             0.0
         }
+    }
+
+    /// The instruction set this model's predict path runs on.
+    pub fn simd_path(&self) -> SimdPath {
+        self.path
+    }
+
+    /// Runs predict on `path` from now on, if this CPU has it (returns false and changes
+    /// nothing otherwise). For tests that check every compiled path against the dense
+    /// eq-18 solve on one machine; the default, [`SimdPath::best`], is the fastest.
+    pub fn use_simd_path(&mut self, path: SimdPath) -> bool {
+        let ok = path.available();
+        if ok {
+            self.path = path;
+        }
+        ok
     }
 
     pub fn len(&self) -> usize {
@@ -494,18 +525,21 @@ impl Gpr {
     fn kernel_row_and_mean(&mut self, c: DVec3, out: &mut HandShape) {
         let m = self.m;
         let mut acc = [0.0; MAX_STRIDE];
-        dispatch(Mean {
-            c,
-            sf2: self.sf2,
-            g: self.neg_inv_2l2,
-            xs: &self.cx[..m],
-            ys: &self.cy[..m],
-            zs: &self.cz[..m],
-            rows: &self.rows[..m * self.stride],
-            stride: self.stride,
-            k: &mut self.kstar[..m],
-            acc: &mut acc,
-        });
+        dispatch(
+            self.path,
+            Mean {
+                c,
+                sf2: self.sf2,
+                g: self.neg_inv_2l2,
+                xs: &self.cx[..m],
+                ys: &self.cy[..m],
+                zs: &self.cz[..m],
+                rows: &self.rows[..m * self.stride],
+                stride: self.stride,
+                k: &mut self.kstar[..m],
+                acc: &mut acc,
+            },
+        );
         for (f, a) in out
             .fingers_mut()
             .iter_mut()
@@ -589,14 +623,59 @@ impl Gpr {
     }
 }
 
-/// Which predict path this CPU runs: `"x86-64-v3"` (AVX2 + FMA, chosen at run time) or
-/// `"baseline"` (the target's generic code: SSE2 on x86-64). For benchmark reports.
-pub fn simd_path() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    if v3().is_some() {
-        return "x86-64-v3";
+/// An instruction set the predict path (kernel row, axpy, triangular solve) is compiled
+/// for, chosen at run time so a release binary stays generic x86-64.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SimdPath {
+    /// AVX-512 F/BW/CD/DQ/VL on top of v3 (x86-64-v4), through pulp's V4 token: 8 f64 lanes,
+    /// so one zmm FMA covers half of a human hand's 16-wide α row.
+    V4,
+    /// AVX2 + FMA (x86-64-v3), through pulp's V3 token.
+    V3,
+    /// The target's generic code (SSE2 on x86-64), no fused multiply-add.
+    Baseline,
+}
+
+impl SimdPath {
+    /// Best first.
+    pub const ALL: [SimdPath; 3] = [SimdPath::V4, SimdPath::V3, SimdPath::Baseline];
+
+    /// The name the bench JSON reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            SimdPath::V4 => "x86-64-v4",
+            SimdPath::V3 => "x86-64-v3",
+            SimdPath::Baseline => "baseline",
+        }
     }
-    "baseline"
+
+    /// Whether this CPU runs the path (detected once; afterwards a few atomic loads, no
+    /// allocation).
+    pub fn available(self) -> bool {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            SimdPath::V4 => v4().is_some(),
+            #[cfg(target_arch = "x86_64")]
+            SimdPath::V3 => v3().is_some(),
+            #[cfg(not(target_arch = "x86_64"))]
+            SimdPath::V4 | SimdPath::V3 => false,
+            SimdPath::Baseline => true,
+        }
+    }
+
+    /// The fastest path this CPU has: V4, else V3, else baseline.
+    pub fn best() -> SimdPath {
+        Self::ALL
+            .into_iter()
+            .find(|p| p.available())
+            .unwrap_or(SimdPath::Baseline)
+    }
+}
+
+/// Which predict path this CPU runs by default: `"x86-64-v4"`, `"x86-64-v3"` or
+/// `"baseline"` (see [`SimdPath`]). For benchmark reports.
+pub fn simd_path() -> &'static str {
+    SimdPath::best().name()
 }
 
 /// The CPU's AVX2 + FMA token, detected once (a few atomic loads afterwards, no allocation).
@@ -607,6 +686,14 @@ fn v3() -> Option<pulp::x86::V3> {
     *V3.get_or_init(pulp::x86::V3::try_new)
 }
 
+/// The CPU's AVX-512 (x86-64-v4) token, detected once like [`v3`].
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn v4() -> Option<pulp::x86::V4> {
+    static V4: std::sync::OnceLock<Option<pulp::x86::V4>> = std::sync::OnceLock::new();
+    *V4.get_or_init(pulp::x86::V4::try_new)
+}
+
 /// A predict-path kernel, written once as plain loops that LLVM vectorises; `FMA` says
 /// whether fused multiply-add is available (it is used only then: without hardware FMA,
 /// `mul_add` is a libm call).
@@ -615,11 +702,14 @@ trait Kernel {
     fn run<const FMA: bool>(self) -> Self::Out;
 }
 
-/// Runs `k` compiled for x86-64-v3 when the CPU has it (pulp's `vectorize` enters a
-/// `#[target_feature]` function, into which the `#[inline(always)]` kernel is inlined),
-/// else for the baseline target.
+/// Runs `k` compiled for `path`: V4 and V3 inside pulp's `vectorize` (a `#[target_feature]`
+/// function for the token's features), baseline as plain code. The kernels are
+/// `#[inline(always)]` so each is compiled into that context (an earlier explicit-SIMD
+/// kernel built from closures ran every AVX operation as a call: the README's "GPR predict"
+/// history). A path the CPU lacks (never chosen: see [`Gpr::use_simd_path`]) falls back to
+/// the baseline.
 #[inline(always)]
-fn dispatch<K: Kernel>(k: K) -> K::Out {
+fn dispatch<K: Kernel>(path: SimdPath, k: K) -> K::Out {
     struct WithFma<K>(K);
     impl<K: Kernel> pulp::WithSimd for WithFma<K> {
         type Output = K::Out;
@@ -628,11 +718,19 @@ fn dispatch<K: Kernel>(k: K) -> K::Out {
             self.0.run::<true>()
         }
     }
-    #[cfg(target_arch = "x86_64")]
-    if let Some(simd) = v3() {
-        return pulp::Simd::vectorize(simd, WithFma(k));
+    match path {
+        #[cfg(target_arch = "x86_64")]
+        SimdPath::V4 => match v4() {
+            Some(simd) => pulp::Simd::vectorize(simd, WithFma(k)),
+            None => k.run::<false>(),
+        },
+        #[cfg(target_arch = "x86_64")]
+        SimdPath::V3 => match v3() {
+            Some(simd) => pulp::Simd::vectorize(simd, WithFma(k)),
+            None => k.run::<false>(),
+        },
+        _ => k.run::<false>(),
     }
-    k.run::<false>()
 }
 
 #[inline(always)]
@@ -677,8 +775,9 @@ impl Kernel for Mean<'_> {
 }
 
 /// acc[..W] = Σ_s k[s]·rows[s·W..(s+1)·W]. Two samples per step into two accumulator sets,
-/// so 2·W/4 independent FMA chains hide the FMA latency; W is a constant, so each row is a
-/// few whole-register FMAs with no bounds checks.
+/// so 2·W/L independent FMA chains (L = 4 lanes on V3, 8 on V4) hide the FMA latency; W is
+/// a constant, so each row is a few whole-register FMAs with no bounds checks. Four samples
+/// per step measured slower on V3 (its 16 ymm registers spill) and no faster on V4.
 #[inline(always)]
 fn axpy_rows<const W: usize, const FMA: bool>(k: &[f64], rows: &[f64], acc: &mut [f64]) {
     let mut a0 = [0.0; W];
@@ -776,10 +875,15 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// e^x for x ≤ 0, vectorisable (no libm call, branch-free): x = n·ln2 + r with |r| ≤ ln2/2,
-/// e^r by a degree-13 Taylor polynomial (relative error < 2e-16 on that interval), 2^n put
+/// e^r by a degree-11 near-minimax polynomial (3.2e-18 from e^r on that interval), 2^n put
 /// into the exponent bits. Below −700 it returns 0: such a kernel value (< 1e-304 σ_f²)
 /// cannot change any prediction. libm's exp does not vectorise and was the cost of
 /// the whole kernel row.
+///
+/// Error: the polynomial's part is negligible; the f64 rounding of the reduction and of the
+/// polynomial's sum leaves at most 4.33e-16 (1.95 ε) relative to libm's `exp` over
+/// [−700, 0] (22 million points, with or without FMA; the degree-13 Taylor sum it replaced
+/// measured the same). `fast_exp_matches_std` asserts < 2 ε = 4.44e-16.
 #[inline(always)]
 fn fast_exp(x: f64) -> f64 {
     fast_exp_with::<false>(x)
@@ -797,23 +901,24 @@ fn fast_exp_with<const FMA: bool>(x: f64) -> f64 {
     let t = fma::<FMA>(xc, LOG2E, SHIFT);
     let nf = t - SHIFT;
     let r = fma::<FMA>(-nf, LN2_LO, fma::<FMA>(-nf, LN2_HI, xc));
-    // Σ r^k/k!, k ≤ 13, in Estrin's form: the same terms as Horner's, but a dependency
-    // chain of 5 FMAs instead of 13, so the vectorised kernel row is throughput-bound.
-    const C: [f64; 14] = [
+    // e^r ≈ Σ c_k r^k, k ≤ 11: the degree-11 Chebyshev interpolant of e^r on
+    // [−ln2/2, ln2/2] (mpmath `chebyfit`, 50 digits, coefficients rounded to f64), which is
+    // within 3.2e-18 of e^r there, against 6.3e-15 for the degree-11 Taylor sum (the old
+    // code needed degree 13 for the same accuracy). Estrin's form: a dependency chain of 4
+    // FMAs, so the vectorised kernel row is throughput-bound.
+    const C: [f64; 12] = [
         1.0,
         1.0,
-        0.5,
-        1.0 / 6.0,
-        1.0 / 24.0,
-        1.0 / 120.0,
-        1.0 / 720.0,
-        1.0 / 5_040.0,
-        1.0 / 40_320.0,
-        1.0 / 362_880.0,
-        1.0 / 3_628_800.0,
-        1.0 / 39_916_800.0,
-        1.0 / 479_001_600.0,
-        1.0 / 6_227_020_800.0,
+        0.500_000_000_000_001_9,
+        0.166_666_666_666_666_8,
+        0.041_666_666_666_488_1,
+        0.008_333_333_333_319_601,
+        0.001_388_888_895_231_477_5,
+        0.000_198_412_698_900_471_13,
+        2.480_148_548_232_849_4e-5,
+        2.755_724_091_857_897e-6,
+        2.763_263_963_904_103e-7,
+        2.511_003_760_596_377_7e-8,
     ];
     let r2 = r * r;
     let r4 = r2 * r2;
@@ -822,10 +927,8 @@ fn fast_exp_with<const FMA: bool>(x: f64) -> f64 {
     let s0 = fma::<FMA>(q(2), r2, q(0));
     let s1 = fma::<FMA>(q(6), r2, q(4));
     let s2 = fma::<FMA>(q(10), r2, q(8));
-    let s3 = q(12);
     let t0 = fma::<FMA>(s1, r4, s0);
-    let t1 = fma::<FMA>(s3, r4, s2);
-    let p = fma::<FMA>(t1, r8, t0);
+    let p = fma::<FMA>(s2, r8, t0);
     // n sits in the low bits of t's mantissa as SHIFT's integer + n.
     let n_bits = t.to_bits().wrapping_sub(SHIFT.to_bits());
     let scale = f64::from_bits(n_bits.wrapping_add(1023) << 52);
@@ -837,17 +940,24 @@ fn fast_exp_with<const FMA: bool>(x: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// Worst relative error against libm over [−700, 0] (a coarse sweep of the whole range
+    /// and a fine one of the first few reduction intervals, where r covers [−ln2/2, ln2/2]).
+    fn worst_exp_error(f: impl Fn(f64) -> f64) -> f64 {
+        let coarse = (0..=200_000).map(|i| -700.0 * f64::from(i) / 200_000.0);
+        let fine = (0..=200_000).map(|i| -3.0 * f64::from(i) / 200_000.0);
+        coarse
+            .chain(fine)
+            .map(|x| {
+                let want = x.exp();
+                ((f(x) - want) / want).abs()
+            })
+            .fold(0.0, f64::max)
+    }
+
     #[test]
     fn fast_exp_matches_std() {
-        let mut worst: f64 = 0.0;
-        let mut x = 0.0f64;
-        while x > -700.0 {
-            let want = x.exp();
-            let got = fast_exp(x);
-            worst = worst.max(((got - want) / want).abs());
-            x -= 0.0137;
-        }
-        assert!(worst < 1e-15, "worst relative error {worst:e}");
+        let worst = worst_exp_error(fast_exp);
+        assert!(worst < 2.0 * f64::EPSILON, "worst relative error {worst:e}");
         assert_eq!(fast_exp(0.0), 1.0);
         assert_eq!(fast_exp(-800.0), 0.0);
         assert_eq!(fast_exp(f64::NEG_INFINITY), 0.0);
@@ -855,14 +965,8 @@ mod tests {
 
     #[test]
     fn fast_exp_with_fma_matches_std() {
-        let mut worst: f64 = 0.0;
-        let mut x = 0.0f64;
-        while x > -700.0 {
-            let want = x.exp();
-            worst = worst.max(((fast_exp_with::<true>(x) - want) / want).abs());
-            x -= 0.0137;
-        }
-        assert!(worst < 1e-15, "worst relative error {worst:e}");
+        let worst = worst_exp_error(fast_exp_with::<true>);
+        assert!(worst < 2.0 * f64::EPSILON, "worst relative error {worst:e}");
         assert_eq!(fast_exp_with::<true>(0.0), 1.0);
         assert_eq!(fast_exp_with::<true>(-800.0), 0.0);
     }
@@ -919,9 +1023,15 @@ mod tests {
     }
 
     #[test]
-    fn both_simd_paths_match_the_column_major_mean() {
+    fn every_simd_path_matches_the_column_major_mean() {
+        let paths: Vec<SimdPath> = SimdPath::ALL
+            .into_iter()
+            .filter(|p| p.available())
+            .collect();
+        assert_eq!(paths.first(), Some(&SimdPath::best()));
+        assert_eq!(paths.last(), Some(&SimdPath::Baseline));
         for n in 1..=MAX_FINGERS {
-            for m in [1usize, 2, 7, 64, 301] {
+            for m in [1usize, 2, 3, 5, 7, 64, 301] {
                 let mut g = model(n, m);
                 for q in 0..5 {
                     let c = DVec3::new(0.03 * q as f64 - 0.06, 0.01, -0.02 * q as f64);
@@ -938,7 +1048,7 @@ mod tests {
                                 .max(1e-3)
                         })
                         .collect();
-                    let mut run = |fma: bool| {
+                    let mut run = |path: SimdPath| {
                         let mut acc = [0.0; MAX_STRIDE];
                         let op = Mean {
                             c,
@@ -952,23 +1062,20 @@ mod tests {
                             k: &mut g.kstar[..m],
                             acc: &mut acc,
                         };
-                        if fma {
-                            dispatch(op)
-                        } else {
-                            op.run::<false>()
-                        }
+                        dispatch(path, op);
                         acc
                     };
-                    for (path, acc) in [("baseline", run(false)), (simd_path(), run(true))] {
+                    for &path in &paths {
+                        let acc = run(path);
                         for (j, w) in want.iter().enumerate() {
                             assert!(
                                 (acc[j] - w).abs() <= 1e-12 * magnitude[j],
-                                "{path} n={n} m={m} output {j}: {} vs {w}",
+                                "{path:?} n={n} m={m} output {j}: {} vs {w}",
                                 acc[j]
                             );
                         }
                         // Pad lanes stay zero.
-                        assert!(acc[g.dim..].iter().all(|&a| a == 0.0), "{path}");
+                        assert!(acc[g.dim..].iter().all(|&a| a == 0.0), "{path:?}");
                     }
                 }
             }
@@ -980,11 +1087,42 @@ mod tests {
         let path = simd_path();
         #[cfg(target_arch = "x86_64")]
         {
-            let v3 = std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma");
-            assert!(!v3 || path == "x86-64-v3", "{path} on an AVX2+FMA CPU");
+            use std::arch::is_x86_feature_detected as has;
+            // pulp's V3 and V4 feature lists.
+            let v3 = has!("fxsr")
+                && has!("sse3")
+                && has!("ssse3")
+                && has!("sse4.1")
+                && has!("sse4.2")
+                && has!("popcnt")
+                && has!("avx")
+                && has!("avx2")
+                && has!("bmi1")
+                && has!("bmi2")
+                && has!("fma")
+                && has!("lzcnt");
+            let v4 = v3
+                && has!("avx512f")
+                && has!("avx512bw")
+                && has!("avx512cd")
+                && has!("avx512dq")
+                && has!("avx512vl");
+            assert_eq!(SimdPath::V4.available(), v4);
+            assert_eq!(SimdPath::V3.available(), v3);
+            let want = if v4 {
+                "x86-64-v4"
+            } else if v3 {
+                "x86-64-v3"
+            } else {
+                "baseline"
+            };
+            assert_eq!(path, want);
         }
-        assert!(["x86-64-v3", "baseline"].contains(&path), "{path}");
+        assert!(SimdPath::Baseline.available());
+        assert!(
+            ["x86-64-v4", "x86-64-v3", "baseline"].contains(&path),
+            "{path}"
+        );
     }
 
     #[test]

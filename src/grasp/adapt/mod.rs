@@ -70,7 +70,7 @@ pub use fit::{
 pub use fit_targets::fit_target_hyper;
 pub use gate::{GateParams, GatedSample, Rejections, SampleGate, best_sample, cv};
 pub use gpr::Gpr;
-pub use gpr::simd_path;
+pub use gpr::{SimdPath, simd_path};
 pub use learner::{Learned, Learner, corrected};
 pub use library::{Inserted, LibraryEntry, LibraryParams, SampleLibrary};
 pub use onset::{OnsetParams, onset_balanced, onset_gaps};
