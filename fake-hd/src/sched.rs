@@ -461,7 +461,23 @@ fn call(cb: HdSchedulerCallback, data: usize) -> u32 {
     std::panic::catch_unwind(|| cb(data as *mut c_void)).unwrap_or(HD_CALLBACK_DONE)
 }
 
+/// OpenHaptics runs its servo loop on a high-priority thread; the fake asks for the same
+/// (SCHED_FIFO where allowed, else the highest normal priority, else unchanged), so a busy
+/// test machine delays it no more than the vendor's would be.
+fn raise_servo_priority() {
+    use thread_priority::*;
+    let fifo = unix::set_thread_priority_and_policy(
+        unix::thread_native_id(),
+        ThreadPriority::Crossplatform(ThreadPriorityValue::try_from(85u8).unwrap_or_default()),
+        unix::ThreadSchedulePolicy::Realtime(unix::RealtimeThreadSchedulePolicy::Fifo),
+    );
+    if fifo.is_err() {
+        let _ = set_current_thread_priority(ThreadPriority::Max);
+    }
+}
+
 fn servo_loop(stop: Arc<AtomicBool>) {
+    raise_servo_priority();
     let g = global();
     let origin = lock(&g.sched).origin.unwrap_or_else(Instant::now);
     let mut next = Instant::now();

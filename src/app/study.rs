@@ -124,42 +124,33 @@ pub fn context_for(
     let scale = pipeline_for(&world, shape, false).config().grasper.scale;
     let plan = crate::study::plan_trial(&s, &world, &shape, scale, &v)?;
     let k = world.index_of(object).unwrap_or(0);
-    let world_y_range = |i: usize| {
+    // The eight corners of object i's local bounding box, in the world.
+    let world_corners = |i: usize| {
         let (lo, hi) = world.objects()[i].bvh.bounds();
         let pose = world.pose(i);
-        (0..8)
-            .map(|c| {
-                pose.transform_point(glam::DVec3::new(
-                    if c & 1 == 0 { lo.x } else { hi.x },
-                    if c & 2 == 0 { lo.y } else { hi.y },
-                    if c & 4 == 0 { lo.z } else { hi.z },
-                ))
-                .y
-            })
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
-                (a.min(y), b.max(y))
-            })
+        (0..8).map(move |c| {
+            pose.transform_point(glam::DVec3::new(
+                if c & 1 == 0 { lo.x } else { hi.x },
+                if c & 2 == 0 { lo.y } else { hi.y },
+                if c & 4 == 0 { lo.z } else { hi.z },
+            ))
+        })
+    };
+    let world_y_range = |i: usize| {
+        world_corners(i).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| {
+            (a.min(q.y), b.max(q.y))
+        })
     };
     let platform = plan.contact_pair.filter(|(a, b)| a != b).map(|(_, p)| p);
     let platform_top = platform.map(|p| world_y_range(p).1);
     // The platform's top face, horizontally: its world bounding box in x and z.
     let platform_top_xz = platform.map(|p| {
-        let (lo, hi) = world.objects()[p].bvh.bounds();
-        let pose = world.pose(p);
-        (0..8)
-            .map(|c| {
-                pose.transform_point(glam::DVec3::new(
-                    if c & 1 == 0 { lo.x } else { hi.x },
-                    if c & 2 == 0 { lo.y } else { hi.y },
-                    if c & 4 == 0 { lo.z } else { hi.z },
-                ))
-            })
-            .fold([[f64::INFINITY; 2], [f64::NEG_INFINITY; 2]], |[l, h], q| {
-                [
-                    [l[0].min(q.x), l[1].min(q.z)],
-                    [h[0].max(q.x), h[1].max(q.z)],
-                ]
-            })
+        world_corners(p).fold([[f64::INFINITY; 2], [f64::NEG_INFINITY; 2]], |[l, h], q| {
+            [
+                [l[0].min(q.x), l[1].min(q.z)],
+                [h[0].max(q.x), h[1].max(q.z)],
+            ]
+        })
     });
     Ok(TrialContext {
         task,
