@@ -599,3 +599,76 @@ pub fn run_gpr(quick: bool) -> Result<Report, BenchError> {
     report.gpr_add = Some(add);
     Ok(report)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::bvh::{
+        ABLATE_CAPSULE_SPHERE, ABLATE_DISC, ABLATE_ORDER, ABLATE_SEEDS, exact_sweep_tests,
+        set_ablated,
+    };
+
+    /// Exact sphere–triangle sweep tests per update on the pawn benchmark path (the groove
+    /// under the collar is its worst case), with parts of the sweep turned off: every
+    /// variant must give bit-identical proxy poses, and with everything on the worst
+    /// updates must run a fraction of the exact tests the plain descent runs. Counts, not
+    /// times: the same on every machine.
+    #[test]
+    fn proxy_pawn_groove_sweeps_run_few_exact_tests_and_agree() {
+        let bvh = Arc::new(MeshBvh::build(shapes::pawn_with_triangles(100_000).unwrap()).unwrap());
+        let params = ProxyParams {
+            radius: 0.005,
+            mu_static: 0.5,
+            mu_dynamic: 0.4,
+            ..ProxyParams::default()
+        };
+        let path = reference_path(&bvh, params.radius, 3.0);
+        let objects = vec![ProxyObject::new(bvh, Pose::IDENTITY)];
+        let run = |bits: u32| {
+            set_ablated(bits);
+            let mut proxy = FingerProxy::new(params);
+            let mut counts = Vec::with_capacity(path.len());
+            let mut poses = Vec::with_capacity(path.len());
+            let mut max_pen: f64 = 0.0;
+            for p in &path {
+                let before = exact_sweep_tests();
+                let pose = proxy.update(&Pose::from_translation(*p), &objects);
+                counts.push(exact_sweep_tests() - before);
+                poses.push(pose.translation);
+                max_pen = max_pen.max(penetration_depth(pose.translation, params.radius, &objects));
+            }
+            set_ablated(0);
+            let total: u64 = counts.iter().sum();
+            counts.sort_unstable();
+            let q = |f: f64| counts[((counts.len() - 1) as f64 * f) as usize];
+            (
+                (q(0.5), q(0.99), *counts.last().unwrap(), total),
+                poses,
+                max_pen,
+            )
+        };
+        let all = ABLATE_SEEDS | ABLATE_ORDER | ABLATE_CAPSULE_SPHERE | ABLATE_DISC;
+        let (fast, fast_poses, fast_pen) = run(0);
+        let (plain, plain_poses, _) = run(all);
+        println!(
+            "exact tests per update (p50, p99, max, total): all on {fast:?}; all off {plain:?}"
+        );
+        for (name, bit) in [
+            ("seeds", ABLATE_SEEDS),
+            ("nearest-entry order", ABLATE_ORDER),
+            ("capsule vs bounding sphere", ABLATE_CAPSULE_SPHERE),
+            ("capsule vs disc", ABLATE_DISC),
+        ] {
+            let (without, poses, _) = run(bit);
+            let (only, only_poses, _) = run(all & !bit);
+            println!("  without {name}: {without:?}; only {name}: {only:?}");
+            assert_eq!(poses, fast_poses, "without {name}");
+            assert_eq!(only_poses, fast_poses, "only {name}");
+        }
+        assert_eq!(plain_poses, fast_poses);
+        assert_eq!(fast_pen, 0.0);
+        // The measured counts (debug and release take the same path): all on, p99 / max.
+        assert!(fast.1 * 3 <= plain.1, "p99 {fast:?} vs plain {plain:?}");
+        assert!(fast.2 * 3 <= plain.2, "max {fast:?} vs plain {plain:?}");
+    }
+}

@@ -791,50 +791,100 @@ impl MeshBvh {
         displacement: DVec3,
         radius: f64,
     ) -> Option<SweepHit> {
-        self.sweep_sphere_from(&[0], origin, displacement, radius)
+        self.sweep_sphere_from(&[0], origin, displacement, radius, &[])
     }
 
     /// [`Self::sweep_sphere`], starting from `hood`'s subtrees when its ball holds the
     /// whole swept volume (within `|displacement| + radius` of `origin`), else from the
     /// root. Same answer either way.
+    ///
+    /// `seeds` (triangles the caller touched recently, any indices) are tested before the
+    /// descent: a hit among them bounds the time of impact from the start, so the descent
+    /// prunes everything entered later. They only tighten a bound on what the full
+    /// traversal would find anyway (ties still go to the lowest index), so they never
+    /// change the answer; indices out of range are ignored.
     pub fn sweep_sphere_near(
         &self,
         hood: Option<&Neighbourhood>,
         origin: DVec3,
         displacement: DVec3,
         radius: f64,
+        seeds: &[u32],
     ) -> Option<SweepHit> {
         match hood {
             Some(h) if h.covers(self, origin, displacement.length() + radius) => {
-                self.sweep_sphere_from(h.roots(), origin, displacement, radius)
+                self.sweep_sphere_from(h.roots(), origin, displacement, radius, seeds)
             }
-            _ => self.sweep_sphere_from(&[0], origin, displacement, radius),
+            _ => self.sweep_sphere_from(&[0], origin, displacement, radius, seeds),
         }
     }
 
+    /// The sweep proper. Why it is ordered and culled the way it is: a pad pressed into a
+    /// groove (the pawn under its collar) is within a hair of hundreds of triangles, every
+    /// one of which the sphere-around-segment bounds let through, while only the first
+    /// contact matters. So the descent visits the child whose grown box the segment enters
+    /// first and prunes by the best time of impact so far (seeded by `seeds`), and before
+    /// the exact test each triangle must pass two cheap necessary conditions on the swept
+    /// capsule (the segment truncated at the best time, grown by the radius): it reaches
+    /// the triangle's bounding sphere, and it reaches the triangle's disc
+    /// ([`capsule_misses_disc`]). Both only reject triangles the exact test would reject,
+    /// so the answer is unchanged.
     fn sweep_sphere_from(
         &self,
         roots: &[u32],
         origin: DVec3,
         displacement: DVec3,
         radius: f64,
+        seeds: &[u32],
     ) -> Option<SweepHit> {
         let len = displacement.length();
         if len.is_nan() || len <= 0.0 || !origin.is_finite() || !displacement.is_finite() {
             return None;
         }
         let inv_d = displacement.recip();
+        let dd = len * len;
         let mut best_t = 1.0f64;
         let mut best_tri = u32::MAX;
-        let mut stack = [0u32; STACK];
-        stack[..roots.len()].copy_from_slice(roots);
-        let mut sp = roots.len();
+        for &tri in seeds {
+            if ablated(ABLATE_SEEDS) {
+                break;
+            }
+            if tri as usize >= self.tris.len() {
+                continue;
+            }
+            let t = &self.tris[tri as usize];
+            count_exact_sweep();
+            if let Some(th) = sweep_sphere_triangle(origin, displacement, radius, &t.v, t.n, best_t)
+                && (th < best_t || best_tri == u32::MAX || (th == best_t && tri < best_tri))
+            {
+                best_t = th;
+                best_tri = tri;
+            }
+        }
+        // Culls are inflated like the node bounds: they must never reject what the exact
+        // test, with its own rounding, would accept.
+        let slack = |x: f64| x * (1.0 + INFLATE_REL) + INFLATE_ABS;
+        let mut stack = [(0u32, 0.0f64); STACK];
+        let mut sp = 0usize;
+        for &r in roots {
+            let e = self.nodes[r as usize].ray_enter(origin, inv_d, radius);
+            if e <= best_t {
+                stack[sp] = (r, e);
+                sp += 1;
+            }
+        }
+        // Nearest entry on top.
+        if let Some(near) = (0..sp).min_by(|&a, &b| stack[a].1.total_cmp(&stack[b].1)) {
+            stack.swap(near, sp - 1);
+        }
         while sp > 0 {
             sp -= 1;
-            let ni = stack[sp];
-            let node = &self.nodes[ni as usize];
-            // Two necessary conditions, each cheap: the grown box is entered before the best
-            // hit so far, and the node is within reach of the (truncated) segment's midpoint.
+            let (ni, enter) = stack[sp];
+            if enter > best_t {
+                continue;
+            }
+            // A necessary condition besides the entry time: the node is within reach of the
+            // (truncated) segment's midpoint.
             let half = 0.5 * len * best_t;
             let mid = origin + displacement * (0.5 * best_t);
             let reach = radius + half;
@@ -842,9 +892,7 @@ impl MeshBvh {
             if self.node_dist2(ni, mid, reach2) > reach2 * (1.0 + INFLATE_REL) {
                 continue;
             }
-            if node.ray_enter(origin, inv_d, radius) > best_t {
-                continue;
-            }
+            let node = &self.nodes[ni as usize];
             if node.count > 0 {
                 for (tri, t, sph) in self.leaf(node) {
                     if sphere_beyond(sph, mid, reach)
@@ -852,10 +900,34 @@ impl MeshBvh {
                     {
                         continue;
                     }
+                    // The capsule misses the bounding sphere: the centre's closest approach
+                    // to the sphere's centre along the truncated segment is beyond r + ρ.
+                    let w = DVec3::new(sph[0], sph[1], sph[2]) - origin;
+                    let u = (w.dot(displacement) / dd).clamp(0.0, best_t);
+                    let lim = slack(radius + sph[3] + self.disc_tau);
+                    if !ablated(ABLATE_CAPSULE_SPHERE)
+                        && (w - displacement * u).length_squared() > lim * lim
+                    {
+                        continue;
+                    }
+                    if !ablated(ABLATE_DISC)
+                        && capsule_misses_disc(
+                            origin,
+                            displacement,
+                            best_t,
+                            sph,
+                            t.n,
+                            radius,
+                            self.disc_tau,
+                        )
+                    {
+                        continue;
+                    }
+                    count_exact_sweep();
                     if let Some(th) =
                         sweep_sphere_triangle(origin, displacement, radius, &t.v, t.n, best_t)
                         // Equal times go to the lowest index, so the answer does not depend
-                        // on the traversal order (root or neighbourhood).
+                        // on the traversal order (root, neighbourhood or seeds).
                         && (th < best_t || best_tri == u32::MAX || (th == best_t && tri < best_tri))
                     {
                         best_t = th;
@@ -863,9 +935,22 @@ impl MeshBvh {
                     }
                 }
             } else {
-                stack[sp] = node.first;
-                stack[sp + 1] = node.first + 1;
-                sp += 2;
+                let l = node.first;
+                let el = self.nodes[l as usize].ray_enter(origin, inv_d, radius);
+                let er = self.nodes[l as usize + 1].ray_enter(origin, inv_d, radius);
+                let (near, en, far, ef) = if el <= er || ablated(ABLATE_ORDER) {
+                    (l, el, l + 1, er)
+                } else {
+                    (l + 1, er, l, el)
+                };
+                if ef <= best_t {
+                    stack[sp] = (far, ef);
+                    sp += 1;
+                }
+                if en <= best_t {
+                    stack[sp] = (near, en);
+                    sp += 1;
+                }
             }
         }
         (best_tri != u32::MAX).then_some(SweepHit {
@@ -873,6 +958,128 @@ impl MeshBvh {
             triangle: best_tri,
         })
     }
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Exact sphere–triangle sweep tests run on this thread (test builds only: the
+    /// real-time path carries no counter).
+    static EXACT_SWEEPS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// Exact sweep tests run on this thread so far (test builds only).
+#[cfg(test)]
+pub(crate) fn exact_sweep_tests() -> u64 {
+    EXACT_SWEEPS.with(std::cell::Cell::get)
+}
+
+// Test builds only: turn parts of the sweep off (bits below) to measure what each one
+// saves; the answer must not change with any of them off.
+#[cfg(test)]
+thread_local! {
+    static ABLATE: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
+}
+#[cfg(test)]
+pub(crate) const ABLATE_SEEDS: u32 = 1;
+#[cfg(test)]
+pub(crate) const ABLATE_ORDER: u32 = 2;
+#[cfg(test)]
+pub(crate) const ABLATE_CAPSULE_SPHERE: u32 = 4;
+#[cfg(test)]
+pub(crate) const ABLATE_DISC: u32 = 8;
+#[cfg(not(test))]
+const ABLATE_SEEDS: u32 = 0;
+#[cfg(not(test))]
+const ABLATE_ORDER: u32 = 0;
+#[cfg(not(test))]
+const ABLATE_CAPSULE_SPHERE: u32 = 0;
+#[cfg(not(test))]
+const ABLATE_DISC: u32 = 0;
+
+#[cfg(test)]
+pub(crate) fn set_ablated(bits: u32) {
+    ABLATE.with(|a| a.set(bits));
+}
+
+#[inline(always)]
+fn ablated(bit: u32) -> bool {
+    #[cfg(test)]
+    return ABLATE.with(|a| a.get() & bit != 0);
+    #[cfg(not(test))]
+    {
+        let _ = bit;
+        false
+    }
+}
+
+#[inline(always)]
+fn count_exact_sweep() {
+    #[cfg(test)]
+    EXACT_SWEEPS.with(|c| c.set(c.get() + 1));
+}
+
+/// Whether a sphere of radius `r` moving from `o` to `o + d·t_max` certainly never touches
+/// the triangle inside in-plane disc `s` (centre, radius ρ; plane normal `n`, vertices
+/// within `tau` of the plane through the centre).
+///
+/// Why: in a groove the pad slides a hair above the planes of hundreds of neighbouring
+/// triangles, and a sphere bound around the capsule lets them all through, while the pad can
+/// only touch a triangle where its centre is within r of the plane, and there only within
+/// ρ + √(r² − h²) laterally of the disc centre (h its height above the plane). So: clip the
+/// segment to the slab |height| ≤ r + τ, take the smallest height h on that piece and the
+/// closest lateral approach to the centre on it; the triangle is out of reach if that
+/// approach exceeds ρ + √(r² − (h − τ)₊²). Every quantity is a bound taken the safe way, and
+/// the comparisons are inflated like the node bounds, so nothing the exact test would
+/// accept is rejected.
+#[inline(always)]
+fn capsule_misses_disc(
+    o: DVec3,
+    d: DVec3,
+    t_max: f64,
+    s: &[f64; 4],
+    n: DVec3,
+    r: f64,
+    tau: f64,
+) -> bool {
+    let c = DVec3::new(s[0], s[1], s[2]);
+    let w0 = o - c;
+    let s0 = w0.dot(n);
+    let dn = d.dot(n);
+    let half = r * (1.0 + INFLATE_REL) + INFLATE_ABS + tau;
+    // The piece [ta, tb] of [0, t_max] where the height is within ±half.
+    let (ta, tb) = if dn.abs() > 1e-300 {
+        let (a, b) = ((-half - s0) / dn, (half - s0) / dn);
+        let (a, b) = if a < b { (a, b) } else { (b, a) };
+        (a.max(0.0), b.min(t_max))
+    } else if s0.abs() <= half {
+        (0.0, t_max)
+    } else {
+        return true;
+    };
+    // NaN-safe: only a clearly empty piece rejects.
+    if ta > tb {
+        return true;
+    }
+    let (sa, sb) = (s0 + dn * ta, s0 + dn * tb);
+    let h = if (sa <= 0.0) != (sb <= 0.0) {
+        0.0
+    } else {
+        sa.abs().min(sb.abs())
+    };
+    let h = (h - tau).max(0.0);
+    // Lateral offset from the centre, linear in t: v(t) = v0 + e·t.
+    let v0 = w0 - n * s0;
+    let e = d - n * dn;
+    let ee = e.length_squared();
+    let u = if ee > 0.0 {
+        (-(v0.dot(e)) / ee).clamp(ta, tb)
+    } else {
+        ta
+    };
+    let lateral2 = (v0 + e * u).length_squared();
+    let allow = s[3] + (r * r - h * h).max(0.0).sqrt();
+    let allow = allow * (1.0 + INFLATE_REL) + INFLATE_ABS;
+    lateral2 > allow * allow
 }
 
 /// Whether the triangle inside bounding sphere `s` is certainly farther than `d` from `p`.
@@ -1121,9 +1328,32 @@ mod tests {
             // A sweep whose volume the ball holds.
             let sweep_len = (reach - r).max(0.0);
             let d = DVec3::from_array(d).clamp_length_max(1.0) * sweep_len;
-            let near = bvh.sweep_sphere_near(Some(&hood), p, d, r);
+            let near = bvh.sweep_sphere_near(Some(&hood), p, d, r, &[]);
             let root = bvh.sweep_sphere(p, d, r);
             prop_assert_eq!(near, root);
+        }
+
+        /// Seeds (recently touched triangles, some out of range) and every part of the
+        /// sweep turned off in turn leave the answer equal to brute force.
+        #[test]
+        fn seeded_sweeps_equal_brute_force(seed in 1u64..u64::MAX, o in prop::array::uniform3(-0.05..0.15f64), d in prop::array::uniform3(-0.2..0.2f64), r in 0.001..0.01f64, seeds in prop::collection::vec(0u32..260, 0..6), bits in 0u32..16) {
+            let mesh = soup(seed, 200);
+            let bvh = MeshBvh::build(mesh.clone()).unwrap();
+            let (o, d) = (DVec3::from_array(o), DVec3::from_array(d));
+            let brute = (0..mesh.triangles.len())
+                .filter_map(|t| {
+                    let v = mesh.triangle(t);
+                    let n = (v[1] - v[0]).cross(v[2] - v[0]).normalize();
+                    sweep_sphere_triangle(o, d, r, &v, n, 1.0)
+                })
+                .fold(f64::INFINITY, f64::min);
+            set_ablated(bits);
+            let seeded = bvh.sweep_sphere_near(None, o, d, r, &seeds);
+            set_ablated(0);
+            let plain = bvh.sweep_sphere(o, d, r);
+            prop_assert_eq!(seeded, plain);
+            let got = seeded.map_or(f64::INFINITY, |h| h.t);
+            prop_assert!(got == brute || (got - brute).abs() < 1e-12, "{got} vs {brute}");
         }
 
         #[test]

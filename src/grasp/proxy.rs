@@ -124,6 +124,9 @@ pub const CACHED_OBJECTS: usize = 4;
 pub const CACHE_MARGIN: f64 = 2e-3;
 /// Queries reaching farther than this (fast sweeps, teleports) skip the cache.
 pub const MAX_CACHED_REACH: f64 = 0.02;
+/// Triangles per object a proxy remembers touching (swept hits and contacts), tested first
+/// by the next sweep on that object (see [`MeshBvh::sweep_sphere_near`]).
+pub const RECENT_TRIANGLES: usize = 4;
 
 /// How a proxy's queries used its temporal-coherence cache (cumulative; for tests and the
 /// benchmark).
@@ -160,6 +163,10 @@ pub struct FingerProxy {
     initialised: bool,
     /// Temporal-coherence cache per object index (module docs).
     hoods: [Option<Neighbourhood>; CACHED_OBJECTS],
+    /// Per cached object, the last triangles touched (most recent first, `u32::MAX` empty):
+    /// in a groove the next sweep's first contact is nearly always one of them, and a hit
+    /// found first lets the sweep prune the hundreds of triangles the pad is a hair from.
+    recent: [[u32; RECENT_TRIANGLES]; CACHED_OBJECTS],
     coherence: bool,
     stats: CoherenceStats,
 }
@@ -186,6 +193,7 @@ impl FingerProxy {
             clearance: 0.0,
             initialised: false,
             hoods: [None; CACHED_OBJECTS],
+            recent: [[u32::MAX; RECENT_TRIANGLES]; CACHED_OBJECTS],
             coherence: true,
             stats: CoherenceStats::default(),
         }
@@ -196,6 +204,29 @@ impl FingerProxy {
     pub fn set_coherence(&mut self, on: bool) {
         self.coherence = on;
         self.hoods = [None; CACHED_OBJECTS];
+        self.recent = [[u32::MAX; RECENT_TRIANGLES]; CACHED_OBJECTS];
+    }
+
+    /// Remembers that the pad touched `triangle` of object `k` (most recent first).
+    fn touched(&mut self, k: usize, triangle: u32) {
+        let Some(ring) = self.recent.get_mut(k) else {
+            return;
+        };
+        let at = ring
+            .iter()
+            .position(|&t| t == triangle)
+            .unwrap_or(RECENT_TRIANGLES - 1);
+        ring.copy_within(0..at, 1);
+        ring[0] = triangle;
+    }
+
+    /// The triangles to test first in a sweep on object `k` (none with the cache off, so
+    /// the uncached proxy is the reference the cached one is checked against).
+    fn seeds(&self, k: usize) -> [u32; RECENT_TRIANGLES] {
+        match self.recent.get(k) {
+            Some(ring) if self.coherence => *ring,
+            _ => [u32::MAX; RECENT_TRIANGLES],
+        }
     }
 
     pub fn coherence_stats(&self) -> CoherenceStats {
@@ -553,8 +584,9 @@ impl FingerProxy {
             let lo = o.pose.inverse_transform_point(p);
             let ld = o.pose.inverse_transform_vector(disp);
             let r = self.params.radius;
+            let seeds = self.seeds(k);
             let hood = self.hood(k, &o.bvh, lo, ld.length() + r);
-            if let Some(h) = o.bvh.sweep_sphere_near(hood, lo, ld, r)
+            if let Some(h) = o.bvh.sweep_sphere_near(hood, lo, ld, r, &seeds)
                 && best.as_ref().is_none_or(|b| h.t < b.t)
             {
                 best = Some(Hit {
@@ -563,6 +595,9 @@ impl FingerProxy {
                     triangle: h.triangle,
                 });
             }
+        }
+        if let Some(b) = &best {
+            self.touched(b.object, b.triangle);
         }
         best
     }
@@ -669,6 +704,7 @@ impl FingerProxy {
                 self.local_rot = o.pose.rotation.inverse() * rot;
                 self.local_normal = c.normal_local;
                 self.hint = Some(c.triangle);
+                self.touched(c.object, c.triangle);
                 self.sliding = slid;
                 self.twisting = twisting;
                 self.contact = Some(ProxyContact {
