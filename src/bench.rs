@@ -604,8 +604,8 @@ pub fn run_gpr(quick: bool) -> Result<Report, BenchError> {
 mod tests {
     use super::*;
     use crate::geom::bvh::{
-        ABLATE_CAPSULE_SPHERE, ABLATE_DISC, ABLATE_ORDER, ABLATE_SEEDS, exact_sweep_tests,
-        set_ablated,
+        ABLATE_CAPSULE_SPHERE, ABLATE_DISC, ABLATE_NODE_DISC, ABLATE_ORDER, ABLATE_SEEDS,
+        exact_sweep_tests, set_ablated, work_counters,
     };
 
     /// Exact sphere–triangle sweep tests per update on the pawn benchmark path (the groove
@@ -647,7 +647,39 @@ mod tests {
                 max_pen,
             )
         };
-        let all = ABLATE_SEEDS | ABLATE_ORDER | ABLATE_CAPSULE_SPHERE | ABLATE_DISC;
+        let all =
+            ABLATE_SEEDS | ABLATE_ORDER | ABLATE_CAPSULE_SPHERE | ABLATE_DISC | ABLATE_NODE_DISC;
+        // Where the worst updates spend their work, everything on.
+        let mut work = vec![Vec::new(); 4];
+        let mut proxy = FingerProxy::new(params);
+        for p in &path {
+            let before = work_counters();
+            proxy.update(&Pose::from_translation(*p), &objects);
+            let after = work_counters();
+            for k in 0..4 {
+                work[k].push(after[k] - before[k]);
+            }
+        }
+        for (k, name) in [
+            "sweep nodes",
+            "sweep leaf triangles",
+            "closest nodes",
+            "closest exact",
+        ]
+        .iter()
+        .enumerate()
+        {
+            let w = &mut work[k];
+            w.sort_unstable();
+            let q = |f: f64| w[((w.len() - 1) as f64 * f) as usize];
+            println!(
+                "{name} per update: p50 {} p99 {} max {} total {}",
+                q(0.5),
+                q(0.99),
+                w.last().unwrap(),
+                w.iter().sum::<u64>()
+            );
+        }
         let (fast, fast_poses, fast_pen) = run(0);
         let (plain, plain_poses, _) = run(all);
         println!(
@@ -658,6 +690,7 @@ mod tests {
             ("nearest-entry order", ABLATE_ORDER),
             ("capsule vs bounding sphere", ABLATE_CAPSULE_SPHERE),
             ("capsule vs disc", ABLATE_DISC),
+            ("capsule vs node cylinder", ABLATE_NODE_DISC),
         ] {
             let (without, poses, _) = run(bit);
             let (only, only_poses, _) = run(all & !bit);

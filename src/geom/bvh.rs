@@ -648,6 +648,7 @@ impl MeshBvh {
             if nd2 > best2 {
                 continue;
             }
+            count_work(2);
             let node = &self.nodes[ni as usize];
             if node.count > 0 {
                 for (tri, t, sph) in self.leaf(node) {
@@ -656,6 +657,7 @@ impl MeshBvh {
                     {
                         continue;
                     }
+                    count_work(3);
                     let (q, f) = closest_point_on_triangle(p, t.v[0], t.v[1], t.v[2]);
                     let d2 = (p - q).length_squared();
                     // Ties go to the lowest index: the same answer whatever the order.
@@ -883,6 +885,7 @@ impl MeshBvh {
             if enter > best_t {
                 continue;
             }
+            count_work(0);
             // A necessary condition besides the entry time: the node is within reach of the
             // (truncated) segment's midpoint.
             let half = 0.5 * len * best_t;
@@ -892,9 +895,26 @@ impl MeshBvh {
             if self.node_dist2(ni, mid, reach2) > reach2 * (1.0 + INFLATE_REL) {
                 continue;
             }
+            // A surface patch's cylinder is a thick disc: the capsule must reach it too.
+            let cyl = &self.cyls[ni as usize];
+            if !ablated(ABLATE_NODE_DISC)
+                && cyl.rho.is_finite()
+                && capsule_misses_disc(
+                    origin,
+                    displacement,
+                    best_t,
+                    &[cyl.c.x, cyl.c.y, cyl.c.z, cyl.rho],
+                    cyl.n,
+                    radius,
+                    cyl.tau,
+                )
+            {
+                continue;
+            }
             let node = &self.nodes[ni as usize];
             if node.count > 0 {
                 for (tri, t, sph) in self.leaf(node) {
+                    count_work(1);
                     if sphere_beyond(sph, mid, reach)
                         || self.disc_dist2(t, sph, mid) > reach2 * (1.0 + INFLATE_REL)
                     {
@@ -903,7 +923,7 @@ impl MeshBvh {
                     // The capsule misses the bounding sphere: the centre's closest approach
                     // to the sphere's centre along the truncated segment is beyond r + ρ.
                     let w = DVec3::new(sph[0], sph[1], sph[2]) - origin;
-                    let u = (w.dot(displacement) / dd).clamp(0.0, best_t);
+                    let u = (w.dot(displacement) / dd).max(0.0).min(best_t);
                     let lim = slack(radius + sph[3] + self.disc_tau);
                     if !ablated(ABLATE_CAPSULE_SPHERE)
                         && (w - displacement * u).length_squared() > lim * lim
@@ -965,12 +985,31 @@ thread_local! {
     /// Exact sphere–triangle sweep tests run on this thread (test builds only: the
     /// real-time path carries no counter).
     static EXACT_SWEEPS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+    /// Other work counters (test builds only): sweep nodes popped, sweep leaf triangles
+    /// looked at, closest-point nodes popped, exact closest-point triangle tests.
+    static WORK: std::cell::Cell<[u64; 4]> = const { std::cell::Cell::new([0; 4]) };
 }
 
 /// Exact sweep tests run on this thread so far (test builds only).
 #[cfg(test)]
 pub(crate) fn exact_sweep_tests() -> u64 {
     EXACT_SWEEPS.with(std::cell::Cell::get)
+}
+
+/// The [`WORK`] counters so far (test builds only).
+#[cfg(test)]
+pub(crate) fn work_counters() -> [u64; 4] {
+    WORK.with(std::cell::Cell::get)
+}
+
+#[inline(always)]
+fn count_work(_k: usize) {
+    #[cfg(test)]
+    WORK.with(|c| {
+        let mut w = c.get();
+        w[_k] += 1;
+        c.set(w);
+    });
 }
 
 // Test builds only: turn parts of the sweep off (bits below) to measure what each one
@@ -987,6 +1026,8 @@ pub(crate) const ABLATE_ORDER: u32 = 2;
 pub(crate) const ABLATE_CAPSULE_SPHERE: u32 = 4;
 #[cfg(test)]
 pub(crate) const ABLATE_DISC: u32 = 8;
+#[cfg(test)]
+pub(crate) const ABLATE_NODE_DISC: u32 = 16;
 #[cfg(not(test))]
 const ABLATE_SEEDS: u32 = 0;
 #[cfg(not(test))]
@@ -995,6 +1036,8 @@ const ABLATE_ORDER: u32 = 0;
 const ABLATE_CAPSULE_SPHERE: u32 = 0;
 #[cfg(not(test))]
 const ABLATE_DISC: u32 = 0;
+#[cfg(not(test))]
+const ABLATE_NODE_DISC: u32 = 0;
 
 #[cfg(test)]
 pub(crate) fn set_ablated(bits: u32) {
@@ -1019,8 +1062,8 @@ fn count_exact_sweep() {
 }
 
 /// Whether a sphere of radius `r` moving from `o` to `o + d·t_max` certainly never touches
-/// the triangle inside in-plane disc `s` (centre, radius ρ; plane normal `n`, vertices
-/// within `tau` of the plane through the centre).
+/// what lies inside the disc `s` (centre, radius ρ; plane normal `n`) thickened by `tau`
+/// on either side: a triangle's in-plane disc, or a surface patch's cylinder ([`Cyl`]).
 ///
 /// Why: in a groove the pad slides a hair above the planes of hundreds of neighbouring
 /// triangles, and a sphere bound around the capsule lets them all through, while the pad can
@@ -1072,7 +1115,7 @@ fn capsule_misses_disc(
     let e = d - n * dn;
     let ee = e.length_squared();
     let u = if ee > 0.0 {
-        (-(v0.dot(e)) / ee).clamp(ta, tb)
+        (-(v0.dot(e)) / ee).max(ta).min(tb)
     } else {
         ta
     };
@@ -1336,7 +1379,7 @@ mod tests {
         /// Seeds (recently touched triangles, some out of range) and every part of the
         /// sweep turned off in turn leave the answer equal to brute force.
         #[test]
-        fn seeded_sweeps_equal_brute_force(seed in 1u64..u64::MAX, o in prop::array::uniform3(-0.05..0.15f64), d in prop::array::uniform3(-0.2..0.2f64), r in 0.001..0.01f64, seeds in prop::collection::vec(0u32..260, 0..6), bits in 0u32..16) {
+        fn seeded_sweeps_equal_brute_force(seed in 1u64..u64::MAX, o in prop::array::uniform3(-0.05..0.15f64), d in prop::array::uniform3(-0.2..0.2f64), r in 0.001..0.01f64, seeds in prop::collection::vec(0u32..260, 0..6), bits in 0u32..32) {
             let mesh = soup(seed, 200);
             let bvh = MeshBvh::build(mesh.clone()).unwrap();
             let (o, d) = (DVec3::from_array(o), DVec3::from_array(d));
