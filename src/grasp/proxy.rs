@@ -33,6 +33,12 @@
 //! is not small (d > [`MAX_CACHED_REACH`], or too many subtrees), the query descends from
 //! the root. Between ticks the pad moves by at most its displacement, so one neighbourhood
 //! serves many ticks. The cache is plain inline data: an update still never allocates.
+//!
+//! Each proxy also remembers the last [`RECENT_TRIANGLES`] triangles it touched per object
+//! and hands them to every sweep as seeds: pressed into a groove (the pawn under its
+//! collar) the next first contact is nearly always one of them, and a hit found before the
+//! descent prunes it. Seeds only tighten a bound the full traversal reaches anyway (ties
+//! go to the lowest index), so they change no answer either; off with the cache.
 
 use crate::geom::MeshBvh;
 use crate::geom::bvh::Neighbourhood;
