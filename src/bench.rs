@@ -656,8 +656,8 @@ mod tests {
             let before = work_counters();
             proxy.update(&Pose::from_translation(*p), &objects);
             let after = work_counters();
-            for k in 0..4 {
-                work[k].push(after[k] - before[k]);
+            for (w, (a, b)) in work.iter_mut().zip(after.iter().zip(before)) {
+                w.push(a - b);
             }
         }
         for (k, name) in [

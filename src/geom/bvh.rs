@@ -1044,15 +1044,16 @@ pub(crate) fn set_ablated(bits: u32) {
     ABLATE.with(|a| a.set(bits));
 }
 
+#[cfg(test)]
 #[inline(always)]
 fn ablated(bit: u32) -> bool {
-    #[cfg(test)]
-    return ABLATE.with(|a| a.get() & bit != 0);
-    #[cfg(not(test))]
-    {
-        let _ = bit;
-        false
-    }
+    ABLATE.with(|a| a.get() & bit != 0)
+}
+
+#[cfg(not(test))]
+#[inline(always)]
+const fn ablated(_bit: u32) -> bool {
+    false
 }
 
 #[inline(always)]
