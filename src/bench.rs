@@ -604,8 +604,8 @@ pub fn run_gpr(quick: bool) -> Result<Report, BenchError> {
 mod tests {
     use super::*;
     use crate::geom::bvh::{
-        ABLATE_CAPSULE_SPHERE, ABLATE_DISC, ABLATE_NODE_DISC, ABLATE_ORDER, ABLATE_SEEDS,
-        exact_sweep_tests, set_ablated, work_counters,
+        ABLATE_CAPSULE_SPHERE, ABLATE_DISC, ABLATE_NODE_DISC, ABLATE_SEEDS, exact_sweep_tests,
+        set_ablated, work_counters,
     };
 
     /// Exact sphere–triangle sweep tests per update on the pawn benchmark path (the groove
@@ -647,8 +647,7 @@ mod tests {
                 max_pen,
             )
         };
-        let all =
-            ABLATE_SEEDS | ABLATE_ORDER | ABLATE_CAPSULE_SPHERE | ABLATE_DISC | ABLATE_NODE_DISC;
+        let all = ABLATE_SEEDS | ABLATE_CAPSULE_SPHERE | ABLATE_DISC | ABLATE_NODE_DISC;
         // Where the worst updates spend their work, everything on.
         let mut work = vec![Vec::new(); 4];
         let mut proxy = FingerProxy::new(params);
@@ -687,7 +686,6 @@ mod tests {
         );
         for (name, bit) in [
             ("seeds", ABLATE_SEEDS),
-            ("nearest-entry order", ABLATE_ORDER),
             ("capsule vs bounding sphere", ABLATE_CAPSULE_SPHERE),
             ("capsule vs disc", ABLATE_DISC),
             ("capsule vs node cylinder", ABLATE_NODE_DISC),

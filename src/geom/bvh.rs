@@ -824,8 +824,10 @@ impl MeshBvh {
     /// The sweep proper. Why it is ordered and culled the way it is: a pad pressed into a
     /// groove (the pawn under its collar) is within a hair of hundreds of triangles, every
     /// one of which the sphere-around-segment bounds let through, while only the first
-    /// contact matters. So the descent visits the child whose grown box the segment enters
-    /// first and prunes by the best time of impact so far (seeded by `seeds`), and before
+    /// contact matters. So the descent prunes by the best time of impact so far, seeded by
+    /// `seeds` (a nearest-entry-first order was measured too: it saved no exact tests on
+    /// the pawn path and was no faster), a surface patch's cylinder prunes whole nodes
+    /// ([`capsule_misses_disc`]), and before
     /// the exact test each triangle must pass two cheap necessary conditions on the swept
     /// capsule (the segment truncated at the best time, grown by the radius): it reaches
     /// the triangle's bounding sphere, and it reaches the triangle's disc
@@ -866,33 +868,24 @@ impl MeshBvh {
         // Culls are inflated like the node bounds: they must never reject what the exact
         // test, with its own rounding, would accept.
         let slack = |x: f64| x * (1.0 + INFLATE_REL) + INFLATE_ABS;
-        let mut stack = [(0u32, 0.0f64); STACK];
-        let mut sp = 0usize;
-        for &r in roots {
-            let e = self.nodes[r as usize].ray_enter(origin, inv_d, radius);
-            if e <= best_t {
-                stack[sp] = (r, e);
-                sp += 1;
-            }
-        }
-        // Nearest entry on top.
-        if let Some(near) = (0..sp).min_by(|&a, &b| stack[a].1.total_cmp(&stack[b].1)) {
-            stack.swap(near, sp - 1);
-        }
+        let mut stack = [0u32; STACK];
+        stack[..roots.len()].copy_from_slice(roots);
+        let mut sp = roots.len();
         while sp > 0 {
             sp -= 1;
-            let (ni, enter) = stack[sp];
-            if enter > best_t {
-                continue;
-            }
+            let ni = stack[sp];
             count_work(0);
-            // A necessary condition besides the entry time: the node is within reach of the
-            // (truncated) segment's midpoint.
+            // Two necessary conditions, each cheap: the node is within reach of the
+            // (truncated) segment's midpoint, and its grown box is entered before the best
+            // hit so far.
             let half = 0.5 * len * best_t;
             let mid = origin + displacement * (0.5 * best_t);
             let reach = radius + half;
             let reach2 = reach * reach;
             if self.node_dist2(ni, mid, reach2) > reach2 * (1.0 + INFLATE_REL) {
+                continue;
+            }
+            if self.nodes[ni as usize].ray_enter(origin, inv_d, radius) > best_t {
                 continue;
             }
             // A surface patch's cylinder is a thick disc: the capsule must reach it too.
@@ -955,22 +948,9 @@ impl MeshBvh {
                     }
                 }
             } else {
-                let l = node.first;
-                let el = self.nodes[l as usize].ray_enter(origin, inv_d, radius);
-                let er = self.nodes[l as usize + 1].ray_enter(origin, inv_d, radius);
-                let (near, en, far, ef) = if el <= er || ablated(ABLATE_ORDER) {
-                    (l, el, l + 1, er)
-                } else {
-                    (l + 1, er, l, el)
-                };
-                if ef <= best_t {
-                    stack[sp] = (far, ef);
-                    sp += 1;
-                }
-                if en <= best_t {
-                    stack[sp] = (near, en);
-                    sp += 1;
-                }
+                stack[sp] = node.first;
+                stack[sp + 1] = node.first + 1;
+                sp += 2;
             }
         }
         (best_tri != u32::MAX).then_some(SweepHit {
@@ -1021,8 +1001,6 @@ thread_local! {
 #[cfg(test)]
 pub(crate) const ABLATE_SEEDS: u32 = 1;
 #[cfg(test)]
-pub(crate) const ABLATE_ORDER: u32 = 2;
-#[cfg(test)]
 pub(crate) const ABLATE_CAPSULE_SPHERE: u32 = 4;
 #[cfg(test)]
 pub(crate) const ABLATE_DISC: u32 = 8;
@@ -1030,8 +1008,6 @@ pub(crate) const ABLATE_DISC: u32 = 8;
 pub(crate) const ABLATE_NODE_DISC: u32 = 16;
 #[cfg(not(test))]
 const ABLATE_SEEDS: u32 = 0;
-#[cfg(not(test))]
-const ABLATE_ORDER: u32 = 0;
 #[cfg(not(test))]
 const ABLATE_CAPSULE_SPHERE: u32 = 0;
 #[cfg(not(test))]
