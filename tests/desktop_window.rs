@@ -5,30 +5,13 @@
 //! on what the window reports (it rewrites its report while running): each input waits for
 //! frames drawn after it, or for its effect on the loop, never a fixed time.
 
+mod child_common;
+use child_common::Kill;
+
 use graspxr::render::output::{read_png, write_png};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-struct Kill(Child);
-impl Drop for Kill {
-    fn drop(&mut self) {
-        // SIGTERM first: Xvfb then removes its /tmp/.X<n>-lock (SIGKILL leaves it behind and
-        // a later run on that display number fails).
-        let _ = Command::new("kill")
-            .args(["-TERM", &self.0.id().to_string()])
-            .status();
-        let t0 = Instant::now();
-        while t0.elapsed() < Duration::from_secs(2) {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 /// A display number no X server holds (no lock file, no socket), from a pid-based start.
 fn free_display() -> u32 {

@@ -5,6 +5,9 @@
 //! arm's clamp, within the slew limit, non-zero only while the fingers hold the block, zero
 //! at the end.
 
+mod child_common;
+use child_common::Kill;
+
 mod xr_common;
 
 use std::path::{Path, PathBuf};
@@ -368,8 +371,8 @@ fn sigterm_to_a_running_session_zeroes_the_arms_and_ends_it() {
     std::fs::create_dir_all(&xdg).unwrap();
     let log = dir.join("forces.jsonl");
     let mut cmd = graspxr(&dir, Some(&fake_hd()), None);
-    let mut child = cmd
-        .args([
+    let mut child = Kill(
+        cmd.args([
             "run",
             "--headset",
             "--device",
@@ -389,7 +392,8 @@ fn sigterm_to_a_running_session_zeroes_the_arms_and_ends_it() {
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
-        .unwrap();
+        .unwrap(),
+    );
     // Wait until the fingers hold the block (the log shows force), then SIGTERM.
     let t0 = Instant::now();
     while !std::fs::read_to_string(&log)
@@ -462,19 +466,21 @@ fn two_phantoms_lift_the_block_in_the_desktop_window() {
     let dir = scratch("arms-desktop");
     let n = 240 + std::process::id() % 50;
     let display = format!(":{n}");
-    let mut xvfb = Command::new("Xvfb")
-        .args([
-            display.as_str(),
-            "-screen",
-            "0",
-            "800x600x24",
-            "-nolisten",
-            "tcp",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut xvfb = Kill(
+        Command::new("Xvfb")
+            .args([
+                display.as_str(),
+                "-screen",
+                "0",
+                "800x600x24",
+                "-nolisten",
+                "tcp",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
     let socket = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
     let t0 = Instant::now();
     while !socket.exists() {
@@ -489,29 +495,31 @@ fn two_phantoms_lift_the_block_in_the_desktop_window() {
     std::fs::create_dir_all(&xdg).unwrap();
     let log = dir.join("forces.jsonl");
     let report = dir.join("report.json");
-    let mut child = graspxr(&dir, Some(&fake_hd()), None)
-        .args([
-            "run",
-            "--desktop",
-            "--device",
-            "phantom",
-            "--hand",
-            "pinch",
-            "--size",
-            "320x200",
-        ])
-        .arg("--takes")
-        .arg(dir.join("takes"))
-        .arg("--report")
-        .arg(&report)
-        .env("DISPLAY", &display)
-        .env("XDG_RUNTIME_DIR", &xdg)
-        .env("FAKEHD_SCRIPT", repo("fake-hd/scripts/lift-block.toml"))
-        .env("FAKEHD_LOG", &log)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = Kill(
+        graspxr(&dir, Some(&fake_hd()), None)
+            .args([
+                "run",
+                "--desktop",
+                "--device",
+                "phantom",
+                "--hand",
+                "pinch",
+                "--size",
+                "320x200",
+            ])
+            .arg("--takes")
+            .arg(dir.join("takes"))
+            .arg("--report")
+            .arg(&report)
+            .env("DISPLAY", &display)
+            .env("XDG_RUNTIME_DIR", &xdg)
+            .env("FAKEHD_SCRIPT", repo("fake-hd/scripts/lift-block.toml"))
+            .env("FAKEHD_LOG", &log)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
     // Until the script has put the block down again (12.5 s of script), then close.
     let t0 = Instant::now();
     loop {

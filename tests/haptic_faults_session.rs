@@ -19,12 +19,15 @@
 //! The first session also opens the example HID gimbal file: no such device is plugged in
 //! here, so pointing falls back to the −Z hint with one warning and the lift still succeeds.
 
+mod child_common;
+use child_common::Kill;
+
 mod xr_common;
 
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -196,7 +199,7 @@ struct Session {
     dir: PathBuf,
     log: PathBuf,
     report: PathBuf,
-    child: Child,
+    child: Kill,
     stderr: Arc<Mutex<String>>,
     reader: Option<std::thread::JoinHandle<()>>,
 }
@@ -246,7 +249,7 @@ impl Session {
         .env("RUST_LOG", "warn")
         .stdout(Stdio::null())
         .stderr(Stdio::piped());
-        let mut child = cmd.spawn().expect("graspxr runs");
+        let mut child = Kill(cmd.spawn().expect("graspxr runs"));
         let stderr = Arc::new(Mutex::new(String::new()));
         let pipe = child.stderr.take().unwrap();
         let sink = stderr.clone();

@@ -1,6 +1,9 @@
 //! The headset with a haptic arm instead of tracked hands (the scripted operator stands in
 //! for one), and Ctrl-C ending a running session through the state machine.
 
+mod child_common;
+use child_common::Kill;
+
 mod xr_common;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -47,20 +50,22 @@ fn ctrl_c_ends_a_running_session_cleanly() {
     let out = dir.join("xr-out");
     let xdg = dir.join("xdg");
     std::fs::create_dir_all(&xdg).unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_graspxr"))
-        .args(["run", "--headset", "--device", "xr-controllers"])
-        .arg("--report")
-        .arg(&report)
-        .arg("--takes")
-        .arg(dir.join("takes"))
-        .env("XR_RUNTIME_JSON", manifest(&dir))
-        .env("GRASPXR_XR_SCRIPT", &script)
-        .env("GRASPXR_XR_OUT", &out)
-        .env("XDG_RUNTIME_DIR", &xdg)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("graspxr starts");
+    let mut child = Kill(
+        Command::new(env!("CARGO_BIN_EXE_graspxr"))
+            .args(["run", "--headset", "--device", "xr-controllers"])
+            .arg("--report")
+            .arg(&report)
+            .arg("--takes")
+            .arg(dir.join("takes"))
+            .env("XR_RUNTIME_JSON", manifest(&dir))
+            .env("GRASPXR_XR_SCRIPT", &script)
+            .env("GRASPXR_XR_OUT", &out)
+            .env("XDG_RUNTIME_DIR", &xdg)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("graspxr starts"),
+    );
     // Wait until the session is focused and the app has ended a few frames with its layers
     // (it is running its frame loop, not still setting up), then interrupt it.
     let t0 = Instant::now();

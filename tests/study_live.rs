@@ -5,6 +5,9 @@
 //! haptics: the device felt no force) but never shown, and the report is made at the end
 //! and shown by `run --study-results DIR`. Waits are on conditions with generous timeouts.
 
+mod child_common;
+use child_common::Kill;
+
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use graspxr::app::live::study::{StudyMode, StudySetup};
@@ -283,25 +286,6 @@ fn a_person_starts_ends_and_redoes_attempts_from_the_panel() {
         assert!(frames >= 10, "{}: {frames} frames", r.take);
     }
     assert!(out.join("report.json").is_file());
-}
-
-/// Ends the child (SIGTERM, then SIGKILL) when the test ends, pass or fail.
-struct Kill(std::process::Child);
-impl Drop for Kill {
-    fn drop(&mut self) {
-        let _ = std::process::Command::new("kill")
-            .args(["-TERM", &self.0.id().to_string()])
-            .status();
-        let t0 = Instant::now();
-        while t0.elapsed() < Duration::from_secs(2) {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
 }
 
 fn tool(name: &str) -> bool {

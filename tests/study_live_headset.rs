@@ -6,6 +6,9 @@
 //! the participant saw never named the condition. Waits are on files with generous timeouts;
 //! the run is ended with Ctrl-C once the report is written.
 
+mod child_common;
+use child_common::Kill;
+
 mod xr_common;
 use graspxr::study::protocol::Condition;
 use graspxr::study::trial::read_csv;
@@ -41,11 +44,12 @@ fn the_simulated_participant_runs_a_live_study_in_the_headset() {
         ],
     );
     let log = dir.join("stderr.txt");
-    let mut child = cmd
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(&log).expect("log file"))
-        .spawn()
-        .expect("graspxr starts");
+    let mut child = Kill(
+        cmd.stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log).expect("log file"))
+            .spawn()
+            .expect("graspxr starts"),
+    );
     let text = || std::fs::read_to_string(&log).unwrap_or_default();
     let study_report = out.join("report.json");
     let t0 = Instant::now();
