@@ -1206,6 +1206,18 @@ mod tests {
     use proptest::prelude::*;
 
     /// A random triangle soup: BVH answers must equal brute force over all triangles.
+    /// The earliest time of impact of a sphere swept along `d` over every triangle, tested
+    /// one by one: what the BVH's sweeps must equal.
+    fn brute_sweep(mesh: &TriMesh, o: DVec3, d: DVec3, r: f64) -> f64 {
+        (0..mesh.triangles.len())
+            .filter_map(|t| {
+                let v = mesh.triangle(t);
+                let n = (v[1] - v[0]).cross(v[2] - v[0]).normalize();
+                sweep_sphere_triangle(o, d, r, &v, n, 1.0)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
     fn soup(seed: u64, n: usize) -> TriMesh {
         let mut s = seed | 1;
         let mut rnd = move || {
@@ -1309,13 +1321,7 @@ mod tests {
             let mesh = soup(seed, 200);
             let bvh = MeshBvh::build(mesh.clone()).unwrap();
             let (o, d) = (DVec3::from_array(o), DVec3::from_array(d));
-            let brute = (0..mesh.triangles.len())
-                .filter_map(|t| {
-                    let v = mesh.triangle(t);
-                    let n = (v[1] - v[0]).cross(v[2] - v[0]).normalize();
-                    sweep_sphere_triangle(o, d, r, &v, n, 1.0)
-                })
-                .fold(f64::INFINITY, f64::min);
+            let brute = brute_sweep(&mesh, o, d, r);
             let got = bvh.sweep_sphere(o, d, r).map_or(f64::INFINITY, |h| h.t);
             prop_assert!(got == brute || (got - brute).abs() < 1e-12, "{got} vs {brute}");
         }
@@ -1360,13 +1366,7 @@ mod tests {
             let mesh = soup(seed, 200);
             let bvh = MeshBvh::build(mesh.clone()).unwrap();
             let (o, d) = (DVec3::from_array(o), DVec3::from_array(d));
-            let brute = (0..mesh.triangles.len())
-                .filter_map(|t| {
-                    let v = mesh.triangle(t);
-                    let n = (v[1] - v[0]).cross(v[2] - v[0]).normalize();
-                    sweep_sphere_triangle(o, d, r, &v, n, 1.0)
-                })
-                .fold(f64::INFINITY, f64::min);
+            let brute = brute_sweep(&mesh, o, d, r);
             set_ablated(bits);
             let seeded = bvh.sweep_sphere_near(None, o, d, r, &seeds);
             set_ablated(0);
